@@ -1,0 +1,121 @@
+"""What every backend shares: derived parameters, constant naming, the stateful-node plan.
+
+The arithmetic here is the single definition of how a duration in ms becomes a tick count and
+how a time constant becomes a low-pass coefficient; the generated C mirrors it operation for
+operation (in double precision) so that both agree bit for bit.
+"""
+
+from __future__ import annotations
+
+import math
+import struct
+
+from .. import ir
+
+
+def ms_to_ticks(ms: float, rate_hz: float) -> int:
+    """ceil(ms * rate / 1000) in double precision, saturated to uint32."""
+    t = ms * rate_hz / 1000.0
+    if not t > 0.0:
+        return 0
+    if t >= 4294967295.0:
+        return 4294967295
+    n = int(t)
+    return n + 1 if float(n) < t else n
+
+
+def lowpass_alpha(tau_ms: float, rate_hz: float) -> float:
+    """dt / (tau + dt) in double precision; 1 (no filtering) for tau = 0."""
+    dt_ms = 1000.0 / rate_hz
+    return dt_ms / (tau_ms + dt_ms)
+
+
+def round_real(value: float, real: str) -> float:
+    """The value as the spec's real type holds it (float32 rounding, or unchanged)."""
+    if real == "float32":
+        return float(struct.unpack("<f", struct.pack("<f", value))[0])
+    return float(value)
+
+
+def real_repr(value: float, real: str) -> str:
+    """Shortest decimal text that reads back as exactly this value of the real type.
+
+    For float32 the text is checked to round to the same float32 when read as a double and
+    then rounded (as `numpy.float32(text)` does) and when read directly (as C's `textf` does).
+    """
+    v = round_real(value, real)
+    if math.isinf(v) or math.isnan(v):
+        raise ValueError(f"non-finite constant {v}")
+    if real == "float32":
+        import numpy as np
+
+        text = np.format_float_positional(np.float32(v), unique=True, trim="0")
+        if len(text) > 12:
+            text = np.format_float_scientific(np.float32(v), unique=True, trim="0")
+        if round_real(float(text), real) != v:  # double rounding: fall back to the exact value
+            text = repr(v)
+    else:
+        text = repr(v)
+    if "." not in text and "e" not in text:
+        text += ".0"
+    return text
+
+
+def const_name(value: float) -> str:
+    """A readable identifier for a numeric literal: 0.5 -> C_0_5, -1 -> C_M1."""
+    text = repr(float(value)).replace("-", "M").replace(".", "_").replace("+", "")
+    text = text.replace("inf", "INF").replace("e", "E")
+    if text.endswith("_0"):
+        text = text[:-2]
+    return "C_" + text
+
+
+def stateful_nodes(spec: ir.Spec) -> list[ir.Expr]:
+    """prev() and lowpass() nodes in the order their slots are first computed in a tick.
+
+    Each slot is computed once per tick, at its first use in signal order, even when that use
+    sits in an untaken branch of an `if`: stateful calls advance every tick.
+    """
+    seen: set[tuple[str, int]] = set()
+    out: list[ir.Expr] = []
+    for sig in spec.signals:
+        for node in ir.walk(sig.expr):
+            if isinstance(node, (ir.Prev, ir.LowPass)):
+                key = ("prev" if isinstance(node, ir.Prev) else "lp", node.slot)
+                if key not in seen:
+                    seen.add(key)
+                    out.append(node)
+    return out
+
+
+def signal_stateful(spec: ir.Spec) -> dict[str, list[ir.Expr]]:
+    """For each signal, the stateful nodes that are first computed just before it."""
+    plan: dict[str, list[ir.Expr]] = {s.name: [] for s in spec.signals}
+    seen: set[tuple[str, int]] = set()
+    for sig in spec.signals:
+        for node in ir.walk(sig.expr):
+            if isinstance(node, (ir.Prev, ir.LowPass)):
+                key = ("prev" if isinstance(node, ir.Prev) else "lp", node.slot)
+                if key not in seen:
+                    seen.add(key)
+                    plan[sig.name].append(node)
+    return plan
+
+
+def state_out_keys(m: ir.Machine) -> list[str]:
+    return list(m.out_units)
+
+
+def shape_members(ramp: ir.Ramp) -> list[str]:
+    """The shape for each value of the ramp's selector (one entry for a literal shape)."""
+    if ramp.shape_param is not None:
+        return list(ramp.shape_param.members)
+    assert ramp.shape is not None
+    return [ramp.shape]
+
+
+# Odd polynomial of sin(x) on [-pi/2, pi/2] (Taylor to x^11, |error| < 6e-8), evaluated in
+# Horner form in x^2 so that C and Python round identically; used for the raised cosine
+# (1 - cos(pi s)) / 2 = 1/2 + sin(pi (s - 1/2)) / 2 without a libm call.
+SIN_COEFFS = (1.0, -1.0 / 6, 1.0 / 120, -1.0 / 5040, 1.0 / 362880, -1.0 / 39916800)
+PI = 3.141592653589793

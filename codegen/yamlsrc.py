@@ -1,0 +1,115 @@
+"""YAML loading that keeps the source location of every key and value.
+
+The frontend never sees bare Python dicts: each node carries the line and column it came
+from, so that every later error can point at the exact key or expression.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Union
+
+import yaml
+
+from .errors import Loc, SpecError
+
+
+@dataclass
+class Scalar:
+    value: str | int | float | bool | None
+    loc: Loc
+    # Column offset from `loc` to the first character of the scalar's text: 1 for a quoted
+    # scalar, 0 for a plain one; None for block scalars, whose columns cannot be mapped.
+    text_offset: int | None = 0
+
+
+@dataclass
+class Seq:
+    items: list[Node]
+    loc: Loc
+
+
+@dataclass
+class Map:
+    entries: dict[str, tuple[Scalar, Node]] = field(default_factory=dict)
+    loc: Loc = Loc("<none>", 0, 0)
+
+    def get(self, key: str) -> Node | None:
+        entry = self.entries.get(key)
+        return entry[1] if entry else None
+
+    def key_loc(self, key: str) -> Loc:
+        return self.entries[key][0].loc
+
+
+Node = Union[Scalar, Seq, Map]
+
+
+def _loc(file: str, node: yaml.Node) -> Loc:
+    return Loc(file, node.start_mark.line + 1, node.start_mark.column + 1)
+
+
+def _scalar_value(node: yaml.ScalarNode) -> str | int | float | bool | None:
+    # Resolve with YAML 1.1 core tags as PyYAML would, but without constructing objects.
+    tag = node.tag
+    text = node.value
+    if tag == "tag:yaml.org,2002:null":
+        return None
+    if tag == "tag:yaml.org,2002:bool":
+        return text.lower() in ("true", "yes", "on", "y")
+    if tag == "tag:yaml.org,2002:int":
+        try:
+            return int(text.replace("_", ""), 0)
+        except ValueError:
+            return text
+    if tag == "tag:yaml.org,2002:float":
+        low = text.lower().replace("_", "")
+        if low in (".inf", "+.inf"):
+            return float("inf")
+        if low == "-.inf":
+            return float("-inf")
+        if low == ".nan":
+            return float("nan")
+        return float(low)
+    return text
+
+
+def _convert(file: str, node: yaml.Node) -> Node:
+    loc = _loc(file, node)
+    if isinstance(node, yaml.ScalarNode):
+        offset: int | None = 0
+        if node.style in ("'", '"'):
+            offset = 1
+        elif node.style in ("|", ">"):
+            offset = None
+        return Scalar(_scalar_value(node), loc, offset)
+    if isinstance(node, yaml.SequenceNode):
+        return Seq([_convert(file, item) for item in node.value], loc)
+    if isinstance(node, yaml.MappingNode):
+        out = Map(loc=loc)
+        for key_node, value_node in node.value:
+            key = _convert(file, key_node)
+            if not isinstance(key, Scalar) or not isinstance(key.value, (str, int, float, bool)):
+                raise SpecError(key.loc, "mapping keys must be plain names")
+            name = str(key.value)
+            if name in out.entries:
+                first = out.entries[name][0].loc
+                raise SpecError(key.loc, f"duplicate key '{name}' (first defined at line {first.line})")
+            out.entries[name] = (key, _convert(file, value_node))
+        return out
+    raise SpecError(loc, f"unsupported YAML node {node.tag}")
+
+
+def load_yaml(text: str, file: str) -> Node:
+    """Parse one YAML document into located nodes; syntax errors become SpecError."""
+    try:
+        root = yaml.compose(text, Loader=yaml.SafeLoader)
+    except yaml.MarkedYAMLError as exc:
+        mark = exc.problem_mark or exc.context_mark
+        loc = Loc(file, mark.line + 1, mark.column + 1) if mark else Loc(file, 1, 1)
+        raise SpecError(loc, f"YAML syntax error: {exc.problem or exc.context}") from None
+    except yaml.YAMLError as exc:
+        raise SpecError(Loc(file, 1, 1), f"YAML error: {exc}") from None
+    if root is None:
+        raise SpecError(Loc(file, 1, 1), "the file is empty")
+    return _convert(file, root)

@@ -1,0 +1,1 @@
+"""Simulation, traces, metrics and reports over gaitspec models."""
