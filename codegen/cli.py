@@ -1,0 +1,159 @@
+"""The `gaitspec` command line: validate, generate, simulate, demo (and the verifier's and
+evaluation's commands). Spec and data errors print `FILE:LINE:COL: message` and exit with 2;
+a violated property exits with 1."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import traceback
+from collections.abc import Callable, Sequence
+from pathlib import Path
+
+from .errors import SpecError, SpecErrors, UsageError
+from .frontend import load_spec, parse_overrides
+
+EXIT_OK, EXIT_VIOLATED, EXIT_BAD_INPUT, EXIT_INTERNAL = 0, 1, 2, 3
+
+
+def _spec(args: argparse.Namespace):  # type: ignore[no-untyped-def]
+    return load_spec(args.spec, parse_overrides(args.set or []))
+
+
+def _cited(path: str) -> str:
+    """The spec path as generated code cites it: relative paths as given, else the file name."""
+    p = Path(path)
+    return p.as_posix() if not p.is_absolute() else p.name
+
+
+def cmd_validate(args: argparse.Namespace) -> int:
+    spec = _spec(args)
+    n_tr = sum(len(m.transitions) for m in spec.machines)
+    print(f"{args.spec}: ok: {spec.name}, {len(spec.inputs)} inputs, {len(spec.params)} parameters, "
+          f"{len(spec.signals)} signals, {len(spec.machines)} machines ({n_tr} transitions), "
+          f"{len(spec.outputs)} outputs, {len(spec.invariants)} invariants, {spec.rate_hz:g} Hz {spec.real}")
+    return EXIT_OK
+
+
+def generate_files(spec_path: str, overrides: dict[str, str], c_dir: Path | None, py_dir: Path | None) -> list[Path]:
+    """Regenerate the C and Python outputs of a spec; returns the files written."""
+    from .backends.python_model import generate_python
+
+    spec = load_spec(spec_path, overrides)
+    written: list[Path] = []
+    if py_dir is not None:
+        py_dir.mkdir(parents=True, exist_ok=True)
+        target = py_dir / f"{spec.name}.py"
+        target.write_text(generate_python(spec, _cited(spec_path)), encoding="utf-8")
+        written.append(target)
+    if c_dir is not None:
+        try:
+            from .backends.c_model import generate_c
+        except ImportError:  # the C backend is an optional module until it lands
+            generate_c = None
+        if generate_c is not None:
+            c_dir.mkdir(parents=True, exist_ok=True)
+            for name, text in generate_c(spec, _cited(spec_path)).items():
+                (c_dir / name).write_text(text, encoding="utf-8")
+                written.append(c_dir / name)
+    return written
+
+
+def cmd_generate(args: argparse.Namespace) -> int:
+    out = Path(args.output)
+    c_dir = Path(args.c_dir) if args.c_dir else out
+    py_dir = Path(args.py_dir) if args.py_dir else out
+    for f in generate_files(args.spec, parse_overrides(args.set or []), c_dir, py_dir):
+        print(f"wrote {f}")
+    return EXIT_OK
+
+
+def _run(spec, trace, params, backend: str):  # type: ignore[no-untyped-def]
+    if backend == "c":
+        from gaitspec.sim.cbridge import run_c
+
+        return run_c(spec, trace, params)
+    from gaitspec.sim.runner import run_python
+
+    return run_python(spec, trace, params)
+
+
+def cmd_simulate(args: argparse.Namespace) -> int:
+    from gaitspec.sim.results import write_result
+    from gaitspec.sim.summary import format_summary
+    from gaitspec.sim.tracefile import load_trace
+
+    spec = _spec(args)
+    trace = load_trace(spec, args.trace, args.binding)
+    result = _run(spec, trace, None, args.backend)
+    print(f"{spec.name} on {trace.source}: {trace.ticks} ticks at {spec.rate_hz:g} Hz ({args.backend} backend)")
+    print(format_summary(result, trace.ticks / spec.rate_hz))
+    if result.violated:
+        first = result.violated[0]
+        print(f"  invariant {first[1]} violated at tick {first[0]} ({len(result.violated)} violations in all)")
+    if args.output:
+        write_result(trace, result, args.output)
+        print(f"wrote {args.output}")
+    return EXIT_VIOLATED if result.violated else EXIT_OK
+
+
+def cmd_demo(args: argparse.Namespace) -> int:
+    from gaitspec.sim.demo import run_demo
+
+    return run_demo(out_dir=Path(args.output), backend_check=not args.no_c, report=not args.no_report,
+                    overrides=parse_overrides(args.set or []))
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="gaitspec", description=__doc__)
+    sub = ap.add_subparsers(dest="command", required=True)
+
+    def spec_cmd(name: str, help_: str, fn: Callable[[argparse.Namespace], int]) -> argparse.ArgumentParser:
+        p = sub.add_parser(name, help=help_, description=help_)
+        p.add_argument("spec", help="spec file (YAML)")
+        p.add_argument("--set", action="append", metavar="NAME=VALUE", help="override a parameter (repeatable)")
+        p.set_defaults(fn=fn)
+        return p
+
+    spec_cmd("validate", "check a spec and report what it declares", cmd_validate)
+    g = spec_cmd("generate", "generate the C code and the Python reference model", cmd_generate)
+    g.add_argument("-o", "--output", default=".", help="output directory for both (default: .)")
+    g.add_argument("--c-dir", help="directory for the C files (default: --output)")
+    g.add_argument("--py-dir", help="directory for the Python model (default: --output)")
+    s = spec_cmd("simulate", "run the spec over a CSV trace", cmd_simulate)
+    s.add_argument("--trace", required=True, help="CSV trace (native schema or a bundled dataset)")
+    s.add_argument("--binding", help="column binding file (default: detected from the header)")
+    s.add_argument("--backend", choices=["python", "c"], default="python")
+    s.add_argument("-o", "--output", help="write per-tick states and outputs to this CSV")
+    d = sub.add_parser("demo", help="run the default spec on the bundled recordings")
+    d.add_argument("-o", "--output", default="gaitspec-demo", help="directory for the report (default: gaitspec-demo)")
+    d.add_argument("--set", action="append", metavar="NAME=VALUE")
+    d.add_argument("--no-c", action="store_true", help="skip building and cross-checking the C code")
+    d.add_argument("--no-report", action="store_true", help="skip the variant report")
+    d.set_defaults(fn=cmd_demo)
+    return ap
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return int(args.fn(args))
+    except SpecErrors as exc:
+        for e in exc.errors:
+            print(e, file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except (SpecError, UsageError) as exc:
+        print(exc, file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except KeyboardInterrupt:
+        return 130
+    except Exception as exc:  # a bug in gaitspec, not in the user's input
+        if os.environ.get("GAITSPEC_DEBUG"):
+            traceback.print_exc()
+        print(f"gaitspec: internal error: {type(exc).__name__}: {exc} (set GAITSPEC_DEBUG=1 for details)", file=sys.stderr)
+        return EXIT_INTERNAL
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,89 @@
+"""`gaitspec demo`: the default spec on the bundled real recordings."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+
+from gaitspec import ir
+from gaitspec.frontend import load_spec
+from gaitspec.specs import bundled
+
+from .runner import run_python
+from .trace import RunResult, Trace
+from .tracefile import load_trace
+
+
+@dataclass(frozen=True)
+class Case:
+    title: str
+    framework: str
+    records: tuple[str, ...]
+
+
+CASES = (
+    Case("foot sensors, 8 FSRs per foot (PhysioNet gaitpdb insoles)", "foot_sensors",
+         ("gaitpdb_GaCo01_01.csv", "gaitpdb_GaCo02_01.csv", "gaitpdb_GaCo03_01.csv")),
+    Case("foot sensors, 2 FSRs per foot (same insoles: heel and metatarsal sensor)", "foot_sensors_2",
+         ("gaitpdb_GaCo01_01.csv", "gaitpdb_GaCo02_01.csv", "gaitpdb_GaCo03_01.csv")),
+    Case("actuators velocity (GaitPrint hip angular velocity)", "actuators_velocity",
+         ("gaitprint_healthy_young.csv", "gaitprint_healthy_middle.csv")),
+)
+
+
+def data_file(name: str) -> Path:
+    return Path(str(resources.files("gaitspec.sim").joinpath("data", name)))
+
+
+def _entries(seq: np.ndarray, state: int) -> int:
+    return int(np.count_nonzero((seq[1:] == state) & (seq[:-1] != state)))
+
+
+def _ref_strikes(trace: Trace, leg: str) -> int:
+    c = trace.reference.get(f"contact_{leg}")
+    if c is None:
+        return 0
+    c = np.nan_to_num(c) > 0.5
+    return int(np.count_nonzero(c[1:] & ~c[:-1]))
+
+
+def case_row(spec: ir.Spec, name: str, trace: Trace, result: RunResult) -> str:
+    gait = result.states["gait"]
+    names = result.state_names["gait"]
+    share = {s: 100.0 * float(np.mean(gait == i)) for i, s in enumerate(names)}
+    leg_l = result.states["leg_l"]
+    leg_r = result.states["leg_r"]
+    stance = result.state_names["leg_l"].index("stance")
+    tl, tr = result.outputs["tau_l"], result.outputs["tau_r"]
+    return (f"  {name:<24} {_entries(leg_l, stance):>3}/{_entries(leg_r, stance):<3} "
+            f"{_ref_strikes(trace, 'l'):>3}/{_ref_strikes(trace, 'r'):<3} "
+            f"{share['double_stance']:6.1f} {share['single_stance_l']:6.1f} {share['single_stance_r']:6.1f} "
+            f"{share['fault'] + share['disabled']:5.1f}   {np.mean(tl):5.2f} {np.max(tl):5.2f}   {np.mean(tr):5.2f} {np.max(tr):5.2f}")
+
+
+HEADER = ("  record                   strides  ref      double  sngl L  sngl R  idle    tau_l mean/peak  tau_r mean/peak\n"
+          "                           (L/R)    (L/R)    %       %       %       %       Nm               Nm")
+
+
+def run_demo(out_dir: Path, backend_check: bool = True, report: bool = True,
+             overrides: dict[str, str] | None = None) -> int:
+    t0 = time.perf_counter()
+    spec_path = bundled("carry_assist.yaml")
+    spec = load_spec(spec_path, overrides)
+    print(f"gaitspec demo: spec {spec.name} ({spec.rate_hz:g} Hz, {spec.real}) on the bundled recordings")
+    print("EMG is not in these recordings: it is held at 0.6 of EMG_max (see spec/bindings), so tau_exo = 0.6 K_myo.")
+    runs: list[tuple[Case, str, Trace, RunResult]] = []
+    for case in CASES:
+        print(f"\n{case.title}")
+        print(HEADER)
+        for rec in case.records:
+            trace = load_trace(spec, data_file(rec))
+            result = run_python(spec, trace, {"framework": case.framework})
+            runs.append((case, rec, trace, result))
+            print(case_row(spec, rec.removesuffix(".csv"), trace, result))
+    print(f"\ndone in {time.perf_counter() - t0:.1f} s")
+    return 0
