@@ -233,14 +233,14 @@ class _Parser:
     def postfix(self) -> Ast:
         node = self.atom()
         if self.at("["):
-            pos = self.take().pos
+            self.take()
             lo = self._int()
             hi: int | None = None
             if self.at(":"):
                 self.take()
                 hi = self._int()
             self.expect("]")
-            node = Index(pos, node, lo, hi)
+            node = Index(node.pos, node, lo, hi)
         return node
 
     def atom(self) -> Ast:

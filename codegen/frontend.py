@@ -80,7 +80,9 @@ def _number(node: Node | None, what: str, loc: Loc) -> float:
 
 def _text(node: Node | None, what: str, loc: Loc) -> str:
     s = _scalar(node, what, loc)
-    if isinstance(s.value, bool) or s.value is None:
+    if isinstance(s.value, bool):
+        raise SpecError(s.loc, f"{what} must be text, but YAML reads this as a boolean: quote it")
+    if s.value is None:
         raise SpecError(s.loc, f"{what} must be text")
     return str(s.value)
 
@@ -157,6 +159,7 @@ class _Builder:
         self.lp_slots: dict[tuple[ir.Expr, str], int] = {}
         self.deps: dict[str, set[str]] = {}
         self.errors: list[SpecError] = []
+        self.declared: dict[str, str] = {}  # signal and output names -> 'signal' / 'output'
 
     # -------------------------------------------------------------- driver
 
@@ -191,6 +194,10 @@ class _Builder:
         self._apply_overrides()
         if self.errors:  # later sections would only repeat these as unknown names
             raise SpecErrors(self.errors)
+        # Names declared further down, so that a too-early use gets a precise message.
+        for section in ("signals", "outputs"):
+            if isinstance(sec := top.get(section), Map):
+                self.declared.update({n: section[:-1] for n in sec.entries})
         self._collect(top, "signals", self._signal)
         machines_node = top.get("machines")
         if machines_node is None:
@@ -560,7 +567,7 @@ class _Builder:
         e, u = self.real_expr(enode, scope, key.loc)
         declared = _unit(m, m.loc)
         if u is not None and u != declared:
-            raise SpecError(enode.loc, f"output '{name}' is declared in {fmt(declared)} but its expression is in {fmt(u)}")
+            raise SpecError(self._start(enode), f"output '{name}' is declared in {fmt(declared)} but its expression is in {fmt(u)}")
         rng = _range(m, key.loc, required=True)
         assert rng is not None
         safe = 0.0 if rng[0] <= 0.0 <= rng[1] else rng[0]
@@ -689,16 +696,23 @@ class _Builder:
         ast, at = self._parse(node, where)
         return _Checker(self, scope, at).check(ast)
 
+    @staticmethod
+    def _start(node: Node) -> Loc:
+        """Where the text of an expression starts (after an opening quote)."""
+        if isinstance(node, Scalar) and node.text_offset:
+            return node.loc.shifted(node.text_offset)
+        return node.loc
+
     def real_expr(self, node: Node, scope: _Scope, where: Loc) -> Typed:
         e, u = self.expr(node, scope, where)
         if e.ty is not Ty.REAL:
-            raise SpecError(e.loc, f"expected a number here, but the expression is {e.ty.value}")
+            raise SpecError(self._start(node), f"expected a number here, but the expression is {e.ty.value}")
         return e, u
 
     def bool_expr(self, node: Node, scope: _Scope, where: Loc) -> ir.Expr:
         e, _ = self.expr(node, scope, where)
         if e.ty is not Ty.BOOL:
-            raise SpecError(e.loc, f"expected a condition (bool) here, but the expression is {e.ty.value}")
+            raise SpecError(self._start(node), f"expected a condition (bool) here, but the expression is {e.ty.value}")
         return e
 
     def prev_slot(self, arg: ir.Expr) -> int:
@@ -828,6 +842,13 @@ class _Checker:
             return ir.OutputRef(Ty.REAL, loc, o), o.unit
         if n in b.machines:
             raise self.err(node, f"'{n}' is a machine: write {n}.<state> or {n}.<output key>")
+        kind = b.declared.get(n)
+        if kind == "signal":
+            raise self.err(node, f"signal '{n}' is defined later: a signal may only use those above it")
+        if kind == "output":
+            if sc.where in ("output", "invariant"):
+                raise self.err(node, f"output '{n}' is defined later: an output may only use those above it")
+            raise self.err(node, f"output '{n}' is computed after the machines step: only outputs and invariants may read it")
         raise self.err(node, f"unknown name '{n}'")
 
     def all_valid(self, loc: Loc) -> ir.Expr:

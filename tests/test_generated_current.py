@@ -1,0 +1,41 @@
+"""Committed generated files must be exactly what the committed spec generates today."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from gaitspec.backends.python_model import generate_python
+from gaitspec.frontend import load_spec
+from gaitspec.sim.runner import load_model_file, run_python
+from gaitspec.sim.tracefile import load_trace
+
+from .conftest import DEFAULT_SPEC, ROOT
+
+MODEL = ROOT / "python_sim" / "models" / "carry_assist.py"
+
+
+def test_committed_python_model_is_current() -> None:
+    spec = load_spec(DEFAULT_SPEC)
+    assert MODEL.read_text() == generate_python(spec, "spec/carry_assist.yaml"), (
+        "python_sim/models/carry_assist.py is stale: run "
+        "`gaitspec generate spec/carry_assist.yaml --c-dir generated_c --py-dir python_sim/models`")
+
+
+def test_committed_model_runs_like_the_fresh_one(tmp_path: Path) -> None:
+    spec = load_spec(DEFAULT_SPEC)
+    trace = load_trace(spec, ROOT / "python_sim" / "data" / "gaitpdb_GaCo02_01.csv").slice(0, 800)
+    committed = run_python(spec, trace, model=load_model_file(MODEL))
+    fresh = run_python(spec, trace)
+    for name in committed.outputs:
+        assert np.array_equal(committed.outputs[name], fresh.outputs[name])
+
+
+def test_model_of_another_format_is_refused(tmp_path: Path) -> None:
+    import pytest
+
+    old = tmp_path / "old_model.py"
+    old.write_text(MODEL.read_text().replace("GENERATOR_FORMAT = 1", "GENERATOR_FORMAT = 0"))
+    with pytest.raises(RuntimeError, match="regenerate"):
+        load_model_file(old)

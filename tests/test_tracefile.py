@@ -1,0 +1,92 @@
+"""Reading recordings: bindings, sample-and-hold resampling, ages, and clear data errors."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from gaitspec import ir
+from gaitspec.cli import main
+from gaitspec.errors import UsageError
+from gaitspec.sim.trace import NEVER_MS
+from gaitspec.sim.tracefile import load_trace, write_trace
+
+from .conftest import ROOT
+
+DATA = ROOT / "python_sim" / "data"
+
+
+def test_gaitpdb_columns_bound_without_conversion(default_spec: ir.Spec) -> None:
+    t = load_trace(default_spec, DATA / "gaitpdb_GaCo01_01.csv")
+    assert "physionet_gaitpdb" in t.source and t.ticks == 6000
+    assert t.values["fsr_l"].shape == (6000, 8)
+    first = (DATA / "gaitpdb_GaCo01_01.csv").read_text().splitlines()[1].split(",")
+    assert list(t.values["fsr_l"][0]) == [float(v) for v in first[1:9]]
+    assert set(t.ages_ms["fsr_l"]) == {0}
+    assert set(t.ages_ms["hip_vel_l"]) == {NEVER_MS}  # not recorded: absent, never fresh
+    assert set(t.values["emg"]) == {0.6} and set(t.ages_ms["emg"]) == {0}
+    assert set(np.unique(t.reference["contact_l"])) <= {0.0, 1.0}
+
+
+def test_gaitprint_resampled_from_200_hz(default_spec: ir.Spec) -> None:
+    t = load_trace(default_spec, DATA / "gaitprint_healthy_young.csv")
+    rows = (DATA / "gaitprint_healthy_young.csv").read_text().splitlines()
+    header = rows[0].split(",")
+    col = header.index("hip_vel_l_dps")
+    assert t.ticks == 3000
+    # tick k at k / 100 s takes the sample at row 2k (200 Hz), age 0
+    for k in (0, 1, 777):
+        assert t.values["hip_vel_l"][k] == float(rows[1 + 2 * k].split(",")[col])
+    assert set(t.ages_ms["hip_vel_l"]) == {0}
+
+
+def _write(path: Path, text: str) -> Path:
+    path.write_text(text)
+    return path
+
+
+def test_native_schema_missing_cells_age_and_nan_is_a_value(tmp_path: Path, default_spec: ir.Spec) -> None:
+    csv = _write(tmp_path / "t.csv", "time_s,emg,enable\n0.000,0.5,1\n0.004,,1\n0.010,,1\n0.020,nan,1\n0.030,,1\n")
+    t = load_trace(default_spec, csv)
+    assert t.ticks == 4
+    assert list(t.ages_ms["emg"]) == [0, 10, 0, 10]
+    assert t.values["emg"][1] == 0.5 and np.isnan(t.values["emg"][2])
+
+
+def test_written_trace_replays_exactly(tmp_path: Path, default_spec: ir.Spec) -> None:
+    t = load_trace(default_spec, DATA / "gaitpdb_GaCo03_01.csv").slice(0, 300)
+    t.values["fsr_r"][7, 2] = np.nan
+    t.ages_ms["emg"][9] = 250
+    write_trace(default_spec, t, tmp_path / "x.csv")
+    back = load_trace(default_spec, tmp_path / "x.csv")
+    for name in t.values:
+        assert np.array_equal(back.values[name], t.values[name], equal_nan=True)
+        assert np.array_equal(back.ages_ms[name], t.ages_ms[name])
+
+
+@pytest.mark.parametrize(("text", "fragment"), [
+    ("time_s,emg\n0,0.5\n0.01,abc\n", "t.csv:3: column 'emg': 'abc' is not a number"),
+    ("time_s,emg\n0,0.5\n0.01\n", "t.csv:3: 1 cells, but the header has 2"),
+    ("time_s,emg\n0.01,0.5\n0.0,0.5\n", "t.csv:3: time must increase"),
+    ("emg\n0.5\n", "no time column 'time_s'"),
+    ("", "the trace is empty"),
+])
+def test_bad_trace_is_a_located_error(tmp_path: Path, default_spec: ir.Spec, text: str, fragment: str) -> None:
+    with pytest.raises(UsageError, match=fragment.replace("(", r"\(").replace(")", r"\)")):
+        load_trace(default_spec, _write(tmp_path / "t.csv", text))
+
+
+def test_simulate_cli_reports_bad_data_with_status_2(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    bad = _write(tmp_path / "t.csv", "time_s,emg\n0,x\n")
+    assert main(["simulate", str(ROOT / "spec" / "carry_assist.yaml"), "--trace", str(bad)]) == 2
+    err = capsys.readouterr().err
+    assert "t.csv:2: column 'emg'" in err and "Traceback" not in err
+
+
+def test_bad_binding_file_is_located(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    b = _write(tmp_path / "b.yaml", "binding: 1\ninputs:\n  emg: {colum: x}\n")
+    csv = _write(tmp_path / "t.csv", "time_s,x\n0,0.5\n")
+    assert main(["simulate", str(ROOT / "spec" / "carry_assist.yaml"), "--trace", str(csv), "--binding", str(b)]) == 2
+    assert f"{b}:3:9: input 'emg': bad or unknown key 'colum'" in capsys.readouterr().err
