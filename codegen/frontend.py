@@ -9,9 +9,9 @@ from __future__ import annotations
 import hashlib
 import math
 import re
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable
 
 from . import ir
 from .errors import Loc, SpecError, SpecErrors
@@ -406,7 +406,7 @@ class _Builder:
             except SpecError as exc:
                 self.errors.append(exc)
         # Pass 2: state outputs and transitions.
-        for name, k, m in shells:
+        for name, _k, m in shells:
             try:
                 self._machine_body(self.machines[name], m)
             except SpecError as exc:
@@ -419,12 +419,12 @@ class _Builder:
         out: list[ir.State] = []
         seen: dict[str, Loc] = {}
         if isinstance(node, Seq):
-            items = [(_text(it, "state name", node.loc), it.loc, None) for it in node.items]
+            items = [(_text(it, "state name", node.loc), it.loc) for it in node.items]
         elif isinstance(node, Map):
-            items = [(n, k.loc, v) for n, (k, v) in node.entries.items()]
+            items = [(n, k.loc) for n, (k, _) in node.entries.items()]
         else:
             raise SpecError(node.loc, "states must be a list of names or a mapping of name to details")
-        for n, sloc, detail in items:
+        for n, sloc in items:
             _ident(n, sloc, "state")
             if n in seen:
                 raise SpecError(sloc, f"duplicate state '{n}' (first at line {seen[n].line})")
@@ -465,7 +465,7 @@ class _Builder:
                         keys.setdefault(key, None)
             per_state.append(outs)
         # Every state defines every key, directly or through the machine's 'out' defaults.
-        for st, outs in zip(mach.states, per_state):
+        for st, outs in zip(mach.states, per_state, strict=True):
             for key in keys:
                 if key not in outs:
                     if key not in defaults:
@@ -658,7 +658,7 @@ class _Builder:
             if n in done:
                 return
             if n in visiting:
-                cycle = visiting[visiting.index(n):] + [n]
+                cycle = [*visiting[visiting.index(n):], n]
                 raise SpecError(self.machines[n].loc, "causality cycle between machines: " + " -> ".join(cycle))
             visiting.append(n)
             for d in sorted(self.deps[n], key=decl.index):
@@ -874,9 +874,9 @@ class _Checker:
         for st in mach.states:
             if st.name == attr:
                 return ir.InState(Ty.BOOL, loc, mach, st.index), None
-        if sc.where != "stateout" or sc.machine != mach.name:
-            if attr in mach.out_units or attr in _state_out_keys(mach):
-                return ir.StateOut(Ty.REAL, loc, mach, attr), mach.out_units.get(attr, DIMENSIONLESS)
+        if (sc.where != "stateout" or sc.machine != mach.name) and (
+                attr in mach.out_units or attr in _state_out_keys(mach)):
+            return ir.StateOut(Ty.REAL, loc, mach, attr), mach.out_units.get(attr, DIMENSIONLESS)
         names = [s.name for s in mach.states] + list(mach.out_units)
         raise self.err(node, f"'{attr}' is neither a state nor an output key of machine '{mach.name}' (has: {', '.join(names)})")
 
@@ -976,7 +976,7 @@ class _Checker:
             if a.ty is Ty.ENUM:
                 raise self.err(node, "prev() of an enum value")
             return self.prev(a, loc), u
-        for (e, _), an in zip(args, node.args):
+        for (e, _), an in zip(args, node.args, strict=True):
             self.want(an, e, Ty.REAL, f"{f}()")
         if f == "abs":
             (a, u), = args
@@ -984,7 +984,7 @@ class _Checker:
         if f in ("min", "max"):
             unit = args[0][1]
             out = args[0][0]
-            for (e, u), an in zip(args[1:], node.args[1:]):
+            for (e, u), an in zip(args[1:], node.args[1:], strict=True):
                 unit = self.same_unit(an, unit, u, f"{f}()")
                 out = ir.Binary(Ty.REAL, loc, f, out, e)
             return out, unit

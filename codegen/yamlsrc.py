@@ -7,7 +7,6 @@ from, so that every later error can point at the exact key or expression.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Union
 
 import yaml
 
@@ -32,7 +31,7 @@ class Seq:
 @dataclass
 class Map:
     entries: dict[str, tuple[Scalar, Node]] = field(default_factory=dict)
-    loc: Loc = Loc("<none>", 0, 0)
+    loc: Loc = field(default_factory=lambda: Loc("<none>", 0, 0))
 
     def get(self, key: str) -> Node | None:
         entry = self.entries.get(key)
@@ -42,7 +41,7 @@ class Map:
         return self.entries[key][0].loc
 
 
-Node = Union[Scalar, Seq, Map]
+Node = Scalar | Seq | Map
 
 
 def _loc(file: str, node: yaml.Node) -> Loc:
@@ -52,16 +51,19 @@ def _loc(file: str, node: yaml.Node) -> Loc:
 def _scalar_value(node: yaml.ScalarNode) -> str | int | float | bool | None:
     # Resolve with YAML 1.1 core tags as PyYAML would, but without constructing objects.
     tag = node.tag
-    text = node.value
+    text = str(node.value)
     if tag == "tag:yaml.org,2002:null":
         return None
     if tag == "tag:yaml.org,2002:bool":
         return text.lower() in ("true", "yes", "on", "y")
     if tag == "tag:yaml.org,2002:int":
-        try:
-            return int(text.replace("_", ""), 0)
-        except ValueError:
-            return text
+        digits = text.replace("_", "")
+        for base in (10, 0):  # YAML 1.1 also has 0x.. and 0o..; '010' reads as ten
+            try:
+                return int(digits, base)
+            except ValueError:
+                pass
+        return text
     if tag == "tag:yaml.org,2002:float":
         low = text.lower().replace("_", "")
         if low in (".inf", "+.inf"):

@@ -195,14 +195,14 @@ def load_trace(spec: ir.Spec, path: str | Path, binding: str | Path | None = Non
         bad = int(np.argmax(~(np.diff(t) > 0))) + 3 if len(t) > 1 else 2
         raise UsageError(f"{p}:{bad}: time must increase from row to row")
     names = {i.name for i in spec.inputs}
-    for name, src in b.inputs.items():
+    for name, bound in b.inputs.items():
         if name not in names:
             raise UsageError(f"{b.file or p}: binding names '{name}', which is not an input of {spec.name}")
-        for c in src.columns:
+        for c in bound.columns:
             if c not in cols:
                 raise UsageError(f"{p}:1: binding {b.name} needs column '{c}' for input '{name}'")
     rate = spec.rate_hz
-    n_ticks = int(math.floor((t[-1] - t[0]) * rate + 1e-6)) + 1
+    n_ticks = math.floor((t[-1] - t[0]) * rate + 1e-6) + 1
     tick_t = t[0] + np.arange(n_ticks) / rate
     values, ages = empty_inputs(spec, n_ticks)
     for inp in spec.inputs:

@@ -319,7 +319,7 @@ class _Emitter:
         w(f"# machine {m.name}, {self.cite(m.loc)}")
         w(f"st_{m.name} = s.{m.name}")
         w(f"t = s.{m.name}__ticks")
-        w(f"t = t + 1 if t < U32_MAX else t")
+        w("t = t + 1 if t < U32_MAX else t")
         first_state = True
         for st in m.states:
             trans = m.outgoing(st.index)
