@@ -285,3 +285,60 @@ def test_swing_torque_zero_once_ramp_off_ends(default_spec: ir.Spec) -> None:
     assert tau_r[10] > 0.0  # still ramping off
     assert set(tau_r[19:]) == {0.0}  # 10 ticks
     assert r.violated == []
+
+
+# ------------------------------------------------------------------ every gait transition
+
+
+def _into(default_spec: ir.Spec, state: str) -> Walk:
+    """A walk whose gait machine is in `state` from tick 10 on (with debounce 0)."""
+    w = Walk(40)
+    if state == "single_stance_l":
+        w.fsr_r[10:] = EMPTY
+    elif state == "single_stance_r":
+        w.fsr_l[10:] = EMPTY
+    elif state == "disabled":
+        w.enable[10:20] = 0
+    elif state == "fault":
+        w.emg[10] = np.nan
+    return w
+
+
+@pytest.mark.parametrize("source", ["double_stance", "single_stance_l", "single_stance_r", "disabled"])
+def test_fault_from_every_state(default_spec: ir.Spec, source: str) -> None:
+    w = _into(default_spec, source)
+    w.age("emg", 15, 16, 101)
+    r = w.run(default_spec, debounce_ms=0.0)
+    g = states(r, "gait")
+    assert g[14] == source and g[15] == "fault"
+
+
+@pytest.mark.parametrize("source", ["double_stance", "single_stance_l", "single_stance_r"])
+def test_disabled_from_every_active_state(default_spec: ir.Spec, source: str) -> None:
+    w = _into(default_spec, source)
+    w.enable[15:] = 0
+    r = w.run(default_spec, debounce_ms=0.0)
+    g = states(r, "gait")
+    assert g[14] == source and g[15] == "disabled"
+    assert r.outputs["tau_l"][15] == 0.0 and r.outputs["tau_r"][15] == 0.0  # ramp none: at once
+
+
+@pytest.mark.parametrize(("unloaded", "target"), [("r", "single_stance_l"), ("l", "single_stance_r")])
+def test_enable_straight_into_single_stance(default_spec: ir.Spec, unloaded: str, target: str) -> None:
+    w = Walk(20)
+    w.enable[:5] = 0
+    getattr(w, f"fsr_{unloaded}")[:] = EMPTY
+    g = states(w.run(default_spec, debounce_ms=0.0), "gait")
+    assert g[4] == "disabled" and g[5] == target
+
+
+def test_single_stance_swaps_sides_in_one_tick(default_spec: ir.Spec) -> None:
+    w = Walk(30)
+    w.fsr_r[5:15] = EMPTY
+    w.fsr_l[15:] = EMPTY  # right heel strike and left toe-off in the same tick
+    g = states(w.run(default_spec, debounce_ms=0.0), "gait")
+    assert g[14] == "single_stance_l" and g[15] == "single_stance_r"
+    w.fsr_l[15:] = LOADED
+    w.fsr_l[16:] = EMPTY
+    g = states(w.run(default_spec, debounce_ms=0.0), "gait")
+    assert g[15] == "double_stance" and g[16] == "single_stance_r"
