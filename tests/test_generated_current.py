@@ -39,3 +39,16 @@ def test_model_of_another_format_is_refused(tmp_path: Path) -> None:
     old.write_text(MODEL.read_text().replace("GENERATOR_FORMAT = 1", "GENERATOR_FORMAT = 0"))
     with pytest.raises(RuntimeError, match="regenerate"):
         load_model_file(old)
+
+
+def test_controller_api_steps_one_tick_at_a_time() -> None:
+    model = load_model_file(MODEL)
+    ctl = model.Controller(k_myo=20.0, framework="foot_sensors")
+    loaded = {"fsr_l": [100.0] * 8, "fsr_r": [100.0] * 8, "hip_vel_l": 0.0, "hip_vel_r": 0.0, "emg": 0.5, "enable": True}
+    out, states = ctl.step(loaded)
+    assert states == {"leg_l": "stance", "leg_r": "stance", "gait": "double_stance"}
+    assert out["tau_l"] == 5.0 and out["tau_r"] == 5.0
+    out, states = ctl.step({**loaded, "emg_age_ms": 500})
+    assert states["gait"] == "fault" and out["tau_l"] == 0.0
+    ctl.reset()
+    assert ctl.step(loaded)[1]["gait"] == "double_stance"

@@ -426,3 +426,28 @@ def step(s: State, p: Params, inp: Mapping[str, Any]) -> dict[str, Any]:
         "tau_r": o_tau_r,
         "violated": violated,
     }
+
+
+class Controller:
+    """The model with its parameters and state: `step(inputs) -> (outputs, states)`.
+
+    `inputs` maps each input name to its value (a sequence for an array input) and may give
+    `<name>_age_ms` (default 0: sampled this tick). States are returned by name.
+    """
+
+    def __init__(self, **params: Any) -> None:
+        self.params = Params()
+        for name, value in params.items():
+            self.params.set(name, value)
+        self.state = State()
+
+    def reset(self) -> None:
+        self.state = State()
+
+    def step(self, inputs: Mapping[str, Any]) -> tuple[dict[str, Any], dict[str, str]]:
+        inp = dict(inputs)
+        for name, *_ in INPUTS:
+            inp.setdefault(name + "_age_ms", 0)
+        with np.errstate(all="ignore"):
+            out = step(self.state, self.params, inp)
+        return out, {m: names[getattr(self.state, m)] for m, names in MACHINES.items()}
