@@ -214,3 +214,19 @@ outputs:
     t = np.float32 if real == "float32" else np.float64
     want = [float(t(t(t(x) / t(3)) * t(3)) + t(0.1)) for x in xs]
     assert list(r.outputs["y"]) == want
+
+
+def test_bool_array_inputs() -> None:
+    spec = spec_from(mk("""
+  b: {type: bool, shape: [2], fresh_ms: 10}
+machines:
+  m:
+    initial: a
+    states: [a, c]
+    transitions:
+      - {from: a, to: c, when: "b[1] and valid(b)"}
+outputs:
+  y: {expr: "if m.c then 1 else 0", range: [0, 1]}
+""").replace("fresh_ms: 1000}}\n", "fresh_ms: 1000}}\n", 1))
+    r = run_columns(spec, x=[0.0, 0.0, 0.0], b=[[1, 0], [0, 1], [0, 1]])
+    assert names(r, "m") == ["a", "c", "c"]

@@ -262,7 +262,10 @@ class _Emitter:
         w("# inputs: value, then fresh (age within the deadline), finite and within range")
         for i in spec.inputs:
             age = f'inp["{i.name}_age_ms"] <= {i.fresh_ms!r}'
-            if i.kind is Ty.BOOL:
+            if i.kind is Ty.BOOL and i.size is not None:
+                w(f'in_{i.name} = np.asarray(inp["{i.name}"], dtype=bool)  # {self.cite(i.loc)}')
+                w(f"ok_{i.name} = {age}")
+            elif i.kind is Ty.BOOL:
                 w(f'in_{i.name} = bool(inp["{i.name}"])  # {self.cite(i.loc)}')
                 w(f"ok_{i.name} = {age}")
             elif i.size is None:
