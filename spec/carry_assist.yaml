@@ -22,15 +22,15 @@ params:
   k_double:    {range: [0, 1], default: 0.5, doc: "factor of each leg in double stance"}
   k_single:    {range: [0, 1], default: 0.5, doc: "factor of the stance leg in single stance (1.0 gives it the whole torque)"}
   k_swing:     {range: [0, 1], default: 0.0, doc: "factor of the swing leg"}
-  fsr_on:      {unit: N, range: [0, 1000], default: 60, doc: "cluster force that starts stance (8-sensor insole)"}
-  fsr_off:     {unit: N, range: [0, 1000], default: 30, doc: "both clusters below this start swing (8-sensor insole)"}
-  fsr2_on:     {unit: N, range: [0, 1000], default: 25, doc: "sensor force that starts stance (2-sensor insole)"}
-  fsr2_off:    {unit: N, range: [0, 1000], default: 12, doc: "both sensors below this start swing (2-sensor insole)"}
+  fsr_on:      {unit: N, range: [0, 1000], default: 110, doc: "cluster force that starts stance (8-sensor insole)"}
+  fsr_off:     {unit: N, range: [0, 1000], default: 100, doc: "total foot force below this starts swing (8-sensor insole)"}
+  fsr2_on:     {unit: N, range: [0, 1000], default: 100, doc: "sensor force that starts stance (2-sensor insole)"}
+  fsr2_off:    {unit: N, range: [0, 1000], default: 40, doc: "the two sensors' sum below this starts swing (2-sensor insole)"}
   hip_sign:    {enum: [flexion_positive, extension_positive], default: flexion_positive}
   stance_cross: {enum: [upward, downward], default: upward, doc: "direction of the contralateral zero crossing that starts stance"}
-  peak_min:    {unit: deg/s, range: [0, 500], default: 20, doc: "minimum height of the ipsilateral velocity peak that starts swing"}
-  hip_lp_ms:   {unit: ms, range: [0, 200], default: 10, doc: "time constant of the hip velocity low-pass"}
-  debounce_ms: {unit: ms, range: [0, 500], default: 80, doc: "minimum time in a leg phase"}
+  peak_min:    {unit: deg/s, range: [0, 500], default: 90, doc: "minimum height of the ipsilateral velocity peak that starts swing"}
+  hip_lp_ms:   {unit: ms, range: [0, 200], default: 0, doc: "time constant of the hip velocity low-pass (0: none; each 5 ms adds 3-5 ms of delay)"}
+  debounce_ms: {unit: ms, range: [0, 500], default: 100, doc: "minimum time in a leg phase"}
   ramp:        {enum: [none, linear, smoothstep, minjerk, cosine], default: none, doc: "shape of the allocation transitions (none: the paper's instant switch)"}
   ramp_on_ms:  {unit: ms, range: [0, 500], default: 0}
   ramp_off_ms: {unit: ms, range: [0, 500], default: 0}
@@ -47,11 +47,14 @@ signals:
   front_r: "if fs2 then fsr_r[6] else sum(fsr_r[4:8])"
   f_on:  {expr: "if fs2 then fsr2_on else fsr_on", unit: N}
   f_off: {expr: "if fs2 then fsr2_off else fsr_off", unit: N}
-  # Schmitt trigger: either cluster loaded starts stance, both unloaded start swing.
+  # Schmitt trigger: either cluster loaded starts stance (heel strike, or a flat or forefoot
+  # landing); the whole foot unloaded starts swing. Testing the total rather than each cluster
+  # keeps roll-over, when the load is split between heel and forefoot, from looking like a
+  # toe-off. Thresholds tuned on gaitpdb GaCo01 (docs/evaluation.md).
   load_l:   "back_l > f_on or front_l > f_on"
-  unload_l: "back_l < f_off and front_l < f_off"
+  unload_l: "back_l + front_l < f_off"
   load_r:   "back_r > f_on or front_r > f_on"
-  unload_r: "back_r < f_off and front_r < f_off"
+  unload_r: "back_r + front_r < f_off"
   # Actuators velocity: hip flexion positive after the sign convention, lightly filtered.
   sgn: "if hip_sign == flexion_positive then 1 else -1"
   hv_l: "lowpass(sgn * hip_vel_l, hip_lp_ms)"

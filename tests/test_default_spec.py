@@ -71,9 +71,9 @@ def test_toe_off_heel_strike_and_debounce(default_spec: ir.Spec) -> None:
     assert leg[19] == "stance" and leg[20] == "swing"
     assert states(r, "gait")[20] == "single_stance_r"
     assert r.outputs["tau_l"][20] == 0.0 and r.outputs["tau_r"][20] == 2.5
-    # debounce 80 ms = 8 ticks in swing: entered at 20, so stance can return at tick 28 only
-    assert leg[27] == "swing" and leg[28] == "stance"
-    assert states(r, "gait")[28] == "double_stance"
+    # debounce 100 ms = 10 ticks in swing: entered at 20, so stance can return at tick 30 only
+    assert leg[29] == "swing" and leg[30] == "stance"
+    assert states(r, "gait")[30] == "double_stance"
 
 
 def test_right_single_stance_and_single_factor(default_spec: ir.Spec) -> None:
@@ -86,9 +86,9 @@ def test_right_single_stance_and_single_factor(default_spec: ir.Spec) -> None:
 
 def test_hysteresis_between_thresholds(default_spec: ir.Spec) -> None:
     w = Walk(80)
-    w.fsr_l[10:30] = 11.0  # clusters at 44 N: below fsr_on 60, above fsr_off 30 -> stays in stance
-    w.fsr_l[30:50] = 5.0  # 20 N: swing
-    w.fsr_l[50:80] = 11.0  # 44 N again: stays in swing
+    w.fsr_l[10:30] = 13.0  # clusters 52 N, total 104 N: not above fsr_on 110, not below fsr_off 100
+    w.fsr_l[30:50] = 12.0  # total 96 N: swing
+    w.fsr_l[50:80] = 13.0  # 104 N again: stays in swing
     r = w.run(default_spec)
     leg = states(r, "leg_l")
     assert set(leg[10:30]) == {"stance"}
@@ -99,7 +99,7 @@ def test_either_cluster_starts_stance(default_spec: ir.Spec) -> None:
     for cluster in (slice(0, 4), slice(4, 8)):
         w = Walk(40)
         w.fsr_l[10:] = EMPTY
-        w.fsr_l[25:, cluster] = 20.0  # one cluster at 80 N > fsr_on
+        w.fsr_l[25:, cluster] = 30.0  # one cluster at 120 N > fsr_on
         r = w.run(default_spec)
         assert states(r, "leg_l")[25] == "stance"
 
@@ -111,7 +111,7 @@ def test_two_sensor_variant_reads_heel_and_metatarsal_only(default_spec: ir.Spec
     w.fsr_l[10:, 6] = 0.0  # metatarsal sensor
     assert states(w.run(default_spec, framework="foot_sensors_2"), "leg_l")[10] == "swing"
     assert states(w.run(default_spec, framework="foot_sensors"), "leg_l")[10] == "stance"
-    w.fsr_l[30:, 6] = 30.0  # above fsr2_on = 25 N
+    w.fsr_l[30:, 6] = 120.0  # above fsr2_on = 100 N
     assert states(w.run(default_spec, framework="foot_sensors_2"), "leg_l")[30] == "stance"
 
 
@@ -182,7 +182,7 @@ def test_emg_normalised_and_clamped(default_spec: ir.Spec) -> None:
 
 # ------------------------------------------------------------------ actuators velocity
 
-AV = {"framework": "actuators_velocity", "hip_lp_ms": 0.0, "debounce_ms": 0.0}
+AV = {"framework": "actuators_velocity", "hip_lp_ms": 0.0, "debounce_ms": 0.0, "peak_min": 20.0}
 
 
 def test_contralateral_upward_zero_crossing_starts_stance(default_spec: ir.Spec) -> None:
@@ -222,7 +222,7 @@ def test_hip_lowpass_coefficient(default_spec: ir.Spec) -> None:
     w = Walk(4)
     w.hip_l[:] = [0, 40, 40, 40]
     w.hip_r[:] = [0, 0, 0, 0]
-    params = {"framework": "actuators_velocity", "peak_min": 25.0, "debounce_ms": 0.0}
+    params = {"framework": "actuators_velocity", "peak_min": 25.0, "debounce_ms": 0.0, "hip_lp_ms": 10.0}
     r = w.run(default_spec, **params)
     assert states(r, "leg_l") == ["stance"] * 4  # filtered 0, 20, 30, 35: rising, no peak
     w.hip_l[:] = [0, 40, 0, 0]  # filtered 0, 20, 10: a peak of 20 < 25

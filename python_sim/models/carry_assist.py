@@ -13,7 +13,7 @@ import numpy as np
 
 GENERATOR_FORMAT = 1
 SPEC_NAME = "carry_assist"
-SPEC_HASH = "58a5778aeb95bb30d7eb4949d0f7452ed41bcaa76b476e1ea3eda9f7ddaeacd8"
+SPEC_HASH = "9725078aa2a527532375145e8269fda17f2dbaed4443b2bfe4cb761838c11a19"
 RATE_HZ = 100.0
 R = np.float32
 REAL = "float32"
@@ -36,15 +36,15 @@ PARAMS = (
     ("k_double", "real", 0.5, 0.0, 1.0, ()),
     ("k_single", "real", 0.5, 0.0, 1.0, ()),
     ("k_swing", "real", 0.0, 0.0, 1.0, ()),
-    ("fsr_on", "real", 60.0, 0.0, 1000.0, ()),
-    ("fsr_off", "real", 30.0, 0.0, 1000.0, ()),
-    ("fsr2_on", "real", 25.0, 0.0, 1000.0, ()),
-    ("fsr2_off", "real", 12.0, 0.0, 1000.0, ()),
+    ("fsr_on", "real", 110.0, 0.0, 1000.0, ()),
+    ("fsr_off", "real", 100.0, 0.0, 1000.0, ()),
+    ("fsr2_on", "real", 100.0, 0.0, 1000.0, ()),
+    ("fsr2_off", "real", 40.0, 0.0, 1000.0, ()),
     ("hip_sign", "enum", 0.0, 0, 1, ('flexion_positive', 'extension_positive')),
     ("stance_cross", "enum", 0.0, 0, 1, ('upward', 'downward')),
-    ("peak_min", "real", 20.0, 0.0, 500.0, ()),
-    ("hip_lp_ms", "real", 10.0, 0.0, 200.0, ()),
-    ("debounce_ms", "real", 80.0, 0.0, 500.0, ()),
+    ("peak_min", "real", 90.0, 0.0, 500.0, ()),
+    ("hip_lp_ms", "real", 0.0, 0.0, 200.0, ()),
+    ("debounce_ms", "real", 100.0, 0.0, 500.0, ()),
     ("ramp", "enum", 0.0, 0, 4, ('none', 'linear', 'smoothstep', 'minjerk', 'cosine')),
     ("ramp_on_ms", "real", 0.0, 0.0, 500.0, ()),
     ("ramp_off_ms", "real", 0.0, 0.0, 500.0, ()),
@@ -135,15 +135,15 @@ class Params:
         self.k_double = R(0.5)  # spec/carry_assist.yaml:22
         self.k_single = R(0.5)  # spec/carry_assist.yaml:23
         self.k_swing = R(0.0)  # spec/carry_assist.yaml:24
-        self.fsr_on = R(60.0)  # spec/carry_assist.yaml:25
-        self.fsr_off = R(30.0)  # spec/carry_assist.yaml:26
-        self.fsr2_on = R(25.0)  # spec/carry_assist.yaml:27
-        self.fsr2_off = R(12.0)  # spec/carry_assist.yaml:28
+        self.fsr_on = R(110.0)  # spec/carry_assist.yaml:25
+        self.fsr_off = R(100.0)  # spec/carry_assist.yaml:26
+        self.fsr2_on = R(100.0)  # spec/carry_assist.yaml:27
+        self.fsr2_off = R(40.0)  # spec/carry_assist.yaml:28
         self.hip_sign = 0  # flexion_positive, spec/carry_assist.yaml:29
         self.stance_cross = 0  # upward, spec/carry_assist.yaml:30
-        self.peak_min = R(20.0)  # spec/carry_assist.yaml:31
-        self.hip_lp_ms = R(10.0)  # spec/carry_assist.yaml:32
-        self.debounce_ms = R(80.0)  # spec/carry_assist.yaml:33
+        self.peak_min = R(90.0)  # spec/carry_assist.yaml:31
+        self.hip_lp_ms = R(0.0)  # spec/carry_assist.yaml:32
+        self.debounce_ms = R(100.0)  # spec/carry_assist.yaml:33
         self.ramp = 0  # none, spec/carry_assist.yaml:34
         self.ramp_on_ms = R(0.0)  # spec/carry_assist.yaml:35
         self.ramp_off_ms = R(0.0)  # spec/carry_assist.yaml:36
@@ -223,139 +223,139 @@ def step(s: State, p: Params, inp: Mapping[str, Any]) -> dict[str, Any]:
     sig_front_r = (in_fsr_r[6] if sig_fs2 else (((in_fsr_r[4] + in_fsr_r[5]) + in_fsr_r[6]) + in_fsr_r[7]))  # spec/carry_assist.yaml:47
     sig_f_on = (p.fsr2_on if sig_fs2 else p.fsr_on)  # spec/carry_assist.yaml:48
     sig_f_off = (p.fsr2_off if sig_fs2 else p.fsr_off)  # spec/carry_assist.yaml:49
-    sig_load_l = ((sig_back_l > sig_f_on) or (sig_front_l > sig_f_on))  # spec/carry_assist.yaml:51
-    sig_unload_l = ((sig_back_l < sig_f_off) and (sig_front_l < sig_f_off))  # spec/carry_assist.yaml:52
-    sig_load_r = ((sig_back_r > sig_f_on) or (sig_front_r > sig_f_on))  # spec/carry_assist.yaml:53
-    sig_unload_r = ((sig_back_r < sig_f_off) and (sig_front_r < sig_f_off))  # spec/carry_assist.yaml:54
-    sig_sgn = (C_1 if (p.hip_sign == 0) else C_M1)  # spec/carry_assist.yaml:56
-    x = (sig_sgn * in_hip_vel_l)  # lowpass(), spec/carry_assist.yaml:57
+    sig_load_l = ((sig_back_l > sig_f_on) or (sig_front_l > sig_f_on))  # spec/carry_assist.yaml:54
+    sig_unload_l = ((sig_back_l + sig_front_l) < sig_f_off)  # spec/carry_assist.yaml:55
+    sig_load_r = ((sig_back_r > sig_f_on) or (sig_front_r > sig_f_on))  # spec/carry_assist.yaml:56
+    sig_unload_r = ((sig_back_r + sig_front_r) < sig_f_off)  # spec/carry_assist.yaml:57
+    sig_sgn = (C_1 if (p.hip_sign == 0) else C_M1)  # spec/carry_assist.yaml:59
+    x = (sig_sgn * in_hip_vel_l)  # lowpass(), spec/carry_assist.yaml:60
     y = s.lp[0]
     lp0 = x if (first or not (y - y == 0)) else y + p.hip_lp_ms__alpha * (x - y)
     s.lp[0] = lp0
-    sig_hv_l = lp0  # spec/carry_assist.yaml:57
-    x = (sig_sgn * in_hip_vel_r)  # lowpass(), spec/carry_assist.yaml:58
+    sig_hv_l = lp0  # spec/carry_assist.yaml:60
+    x = (sig_sgn * in_hip_vel_r)  # lowpass(), spec/carry_assist.yaml:61
     y = s.lp[1]
     lp1 = x if (first or not (y - y == 0)) else y + p.hip_lp_ms__alpha * (x - y)
     s.lp[1] = lp1
-    sig_hv_r = lp1  # spec/carry_assist.yaml:58
-    new = sig_hv_r  # prev(), spec/carry_assist.yaml:60
+    sig_hv_r = lp1  # spec/carry_assist.yaml:61
+    new = sig_hv_r  # prev(), spec/carry_assist.yaml:63
     prev0 = new if first else s.prev[0]
     s.prev[0] = new
-    sig_cross_l = (((prev0 < C_0) and (sig_hv_r >= C_0)) if (p.stance_cross == 0) else ((prev0 > C_0) and (sig_hv_r <= C_0)))  # spec/carry_assist.yaml:60
-    new = sig_hv_l  # prev(), spec/carry_assist.yaml:61
+    sig_cross_l = (((prev0 < C_0) and (sig_hv_r >= C_0)) if (p.stance_cross == 0) else ((prev0 > C_0) and (sig_hv_r <= C_0)))  # spec/carry_assist.yaml:63
+    new = sig_hv_l  # prev(), spec/carry_assist.yaml:64
     prev1 = new if first else s.prev[1]
     s.prev[1] = new
-    sig_cross_r = (((prev1 < C_0) and (sig_hv_l >= C_0)) if (p.stance_cross == 0) else ((prev1 > C_0) and (sig_hv_l <= C_0)))  # spec/carry_assist.yaml:61
-    new = prev1  # prev(), spec/carry_assist.yaml:63
+    sig_cross_r = (((prev1 < C_0) and (sig_hv_l >= C_0)) if (p.stance_cross == 0) else ((prev1 > C_0) and (sig_hv_l <= C_0)))  # spec/carry_assist.yaml:64
+    new = prev1  # prev(), spec/carry_assist.yaml:66
     prev2 = new if first else s.prev[2]
     s.prev[2] = new
-    sig_peak_l = (((prev1 >= p.peak_min) and (prev1 > prev2)) and (sig_hv_l <= prev1))  # spec/carry_assist.yaml:63
-    new = prev0  # prev(), spec/carry_assist.yaml:64
+    sig_peak_l = (((prev1 >= p.peak_min) and (prev1 > prev2)) and (sig_hv_l <= prev1))  # spec/carry_assist.yaml:66
+    new = prev0  # prev(), spec/carry_assist.yaml:67
     prev3 = new if first else s.prev[3]
     s.prev[3] = new
-    sig_peak_r = (((prev0 >= p.peak_min) and (prev0 > prev3)) and (sig_hv_r <= prev0))  # spec/carry_assist.yaml:64
-    sig_feet_ok = (ok_fsr_l and ok_fsr_r)  # spec/carry_assist.yaml:65
-    sig_hips_ok = (ok_hip_vel_l and ok_hip_vel_r)  # spec/carry_assist.yaml:66
-    sig_sensors_ok = ((ok_emg and ok_enable) and (sig_hips_ok if sig_av else sig_feet_ok))  # spec/carry_assist.yaml:67
-    sig_tau_exo = (p.k_myo * _clamp((in_emg / p.emg_max), C_0, C_1))  # spec/carry_assist.yaml:68
-    # machine leg_l, spec/carry_assist.yaml:71
+    sig_peak_r = (((prev0 >= p.peak_min) and (prev0 > prev3)) and (sig_hv_r <= prev0))  # spec/carry_assist.yaml:67
+    sig_feet_ok = (ok_fsr_l and ok_fsr_r)  # spec/carry_assist.yaml:68
+    sig_hips_ok = (ok_hip_vel_l and ok_hip_vel_r)  # spec/carry_assist.yaml:69
+    sig_sensors_ok = ((ok_emg and ok_enable) and (sig_hips_ok if sig_av else sig_feet_ok))  # spec/carry_assist.yaml:70
+    sig_tau_exo = (p.k_myo * _clamp((in_emg / p.emg_max), C_0, C_1))  # spec/carry_assist.yaml:71
+    # machine leg_l, spec/carry_assist.yaml:74
     st_leg_l = s.leg_l
     t = s.leg_l__ticks
     t = t + 1 if t < U32_MAX else t
     if st_leg_l == 0:  # stance
-        if t >= p.debounce_ms__ticks and ((not sig_av) and sig_unload_l):  # -> swing, spec/carry_assist.yaml:79: not av and unload_l
+        if t >= p.debounce_ms__ticks and ((not sig_av) and sig_unload_l):  # -> swing, spec/carry_assist.yaml:82: not av and unload_l
             st_leg_l = 1
             t = 0
-        elif t >= p.debounce_ms__ticks and (sig_av and sig_peak_l):  # -> swing, spec/carry_assist.yaml:81: av and peak_l
+        elif t >= p.debounce_ms__ticks and (sig_av and sig_peak_l):  # -> swing, spec/carry_assist.yaml:84: av and peak_l
             st_leg_l = 1
             t = 0
     elif st_leg_l == 1:  # swing
-        if t >= p.debounce_ms__ticks and ((not sig_av) and sig_load_l):  # -> stance, spec/carry_assist.yaml:78: not av and load_l
+        if t >= p.debounce_ms__ticks and ((not sig_av) and sig_load_l):  # -> stance, spec/carry_assist.yaml:81: not av and load_l
             st_leg_l = 0
             t = 0
-        elif t >= p.debounce_ms__ticks and (sig_av and sig_cross_l):  # -> stance, spec/carry_assist.yaml:80: av and cross_l
+        elif t >= p.debounce_ms__ticks and (sig_av and sig_cross_l):  # -> stance, spec/carry_assist.yaml:83: av and cross_l
             st_leg_l = 0
             t = 0
     s.leg_l = st_leg_l
     s.leg_l__ticks = t
-    # machine leg_r, spec/carry_assist.yaml:82
+    # machine leg_r, spec/carry_assist.yaml:85
     st_leg_r = s.leg_r
     t = s.leg_r__ticks
     t = t + 1 if t < U32_MAX else t
     if st_leg_r == 0:  # stance
-        if t >= p.debounce_ms__ticks and ((not sig_av) and sig_unload_r):  # -> swing, spec/carry_assist.yaml:90: not av and unload_r
+        if t >= p.debounce_ms__ticks and ((not sig_av) and sig_unload_r):  # -> swing, spec/carry_assist.yaml:93: not av and unload_r
             st_leg_r = 1
             t = 0
-        elif t >= p.debounce_ms__ticks and (sig_av and sig_peak_r):  # -> swing, spec/carry_assist.yaml:92: av and peak_r
+        elif t >= p.debounce_ms__ticks and (sig_av and sig_peak_r):  # -> swing, spec/carry_assist.yaml:95: av and peak_r
             st_leg_r = 1
             t = 0
     elif st_leg_r == 1:  # swing
-        if t >= p.debounce_ms__ticks and ((not sig_av) and sig_load_r):  # -> stance, spec/carry_assist.yaml:89: not av and load_r
+        if t >= p.debounce_ms__ticks and ((not sig_av) and sig_load_r):  # -> stance, spec/carry_assist.yaml:92: not av and load_r
             st_leg_r = 0
             t = 0
-        elif t >= p.debounce_ms__ticks and (sig_av and sig_cross_r):  # -> stance, spec/carry_assist.yaml:91: av and cross_r
+        elif t >= p.debounce_ms__ticks and (sig_av and sig_cross_r):  # -> stance, spec/carry_assist.yaml:94: av and cross_r
             st_leg_r = 0
             t = 0
     s.leg_r = st_leg_r
     s.leg_r__ticks = t
-    # machine gait, spec/carry_assist.yaml:93
+    # machine gait, spec/carry_assist.yaml:96
     st_gait = s.gait
     t = s.gait__ticks
     t = t + 1 if t < U32_MAX else t
     if st_gait == 0:  # disabled
-        if (not sig_sensors_ok):  # -> fault, spec/carry_assist.yaml:104: not sensors_ok
+        if (not sig_sensors_ok):  # -> fault, spec/carry_assist.yaml:107: not sensors_ok
             st_gait = 4
             t = 0
-        elif ((in_enable and (st_leg_l == 0)) and (st_leg_r == 0)):  # -> double_stance, spec/carry_assist.yaml:107: enable and leg_l.stance and leg_r.stance
+        elif ((in_enable and (st_leg_l == 0)) and (st_leg_r == 0)):  # -> double_stance, spec/carry_assist.yaml:110: enable and leg_l.stance and leg_r.stance
             st_gait = 1
             t = 0
-        elif ((in_enable and (st_leg_l == 0)) and (st_leg_r == 1)):  # -> single_stance_l, spec/carry_assist.yaml:108: enable and leg_l.stance and leg_r.swing
+        elif ((in_enable and (st_leg_l == 0)) and (st_leg_r == 1)):  # -> single_stance_l, spec/carry_assist.yaml:111: enable and leg_l.stance and leg_r.swing
             st_gait = 2
             t = 0
-        elif ((in_enable and (st_leg_r == 0)) and (st_leg_l == 1)):  # -> single_stance_r, spec/carry_assist.yaml:109: enable and leg_r.stance and leg_l.swing
+        elif ((in_enable and (st_leg_r == 0)) and (st_leg_l == 1)):  # -> single_stance_r, spec/carry_assist.yaml:112: enable and leg_r.stance and leg_l.swing
             st_gait = 3
             t = 0
     elif st_gait == 1:  # double_stance
-        if (not sig_sensors_ok):  # -> fault, spec/carry_assist.yaml:104: not sensors_ok
+        if (not sig_sensors_ok):  # -> fault, spec/carry_assist.yaml:107: not sensors_ok
             st_gait = 4
             t = 0
-        elif (not in_enable):  # -> disabled, spec/carry_assist.yaml:106: not enable
+        elif (not in_enable):  # -> disabled, spec/carry_assist.yaml:109: not enable
             st_gait = 0
             t = 0
-        elif ((in_enable and (st_leg_l == 0)) and (st_leg_r == 1)):  # -> single_stance_l, spec/carry_assist.yaml:108: enable and leg_l.stance and leg_r.swing
+        elif ((in_enable and (st_leg_l == 0)) and (st_leg_r == 1)):  # -> single_stance_l, spec/carry_assist.yaml:111: enable and leg_l.stance and leg_r.swing
             st_gait = 2
             t = 0
-        elif ((in_enable and (st_leg_r == 0)) and (st_leg_l == 1)):  # -> single_stance_r, spec/carry_assist.yaml:109: enable and leg_r.stance and leg_l.swing
+        elif ((in_enable and (st_leg_r == 0)) and (st_leg_l == 1)):  # -> single_stance_r, spec/carry_assist.yaml:112: enable and leg_r.stance and leg_l.swing
             st_gait = 3
             t = 0
     elif st_gait == 2:  # single_stance_l
-        if (not sig_sensors_ok):  # -> fault, spec/carry_assist.yaml:104: not sensors_ok
+        if (not sig_sensors_ok):  # -> fault, spec/carry_assist.yaml:107: not sensors_ok
             st_gait = 4
             t = 0
-        elif (not in_enable):  # -> disabled, spec/carry_assist.yaml:106: not enable
+        elif (not in_enable):  # -> disabled, spec/carry_assist.yaml:109: not enable
             st_gait = 0
             t = 0
-        elif ((in_enable and (st_leg_l == 0)) and (st_leg_r == 0)):  # -> double_stance, spec/carry_assist.yaml:107: enable and leg_l.stance and leg_r.stance
+        elif ((in_enable and (st_leg_l == 0)) and (st_leg_r == 0)):  # -> double_stance, spec/carry_assist.yaml:110: enable and leg_l.stance and leg_r.stance
             st_gait = 1
             t = 0
-        elif ((in_enable and (st_leg_r == 0)) and (st_leg_l == 1)):  # -> single_stance_r, spec/carry_assist.yaml:109: enable and leg_r.stance and leg_l.swing
+        elif ((in_enable and (st_leg_r == 0)) and (st_leg_l == 1)):  # -> single_stance_r, spec/carry_assist.yaml:112: enable and leg_r.stance and leg_l.swing
             st_gait = 3
             t = 0
     elif st_gait == 3:  # single_stance_r
-        if (not sig_sensors_ok):  # -> fault, spec/carry_assist.yaml:104: not sensors_ok
+        if (not sig_sensors_ok):  # -> fault, spec/carry_assist.yaml:107: not sensors_ok
             st_gait = 4
             t = 0
-        elif (not in_enable):  # -> disabled, spec/carry_assist.yaml:106: not enable
+        elif (not in_enable):  # -> disabled, spec/carry_assist.yaml:109: not enable
             st_gait = 0
             t = 0
-        elif ((in_enable and (st_leg_l == 0)) and (st_leg_r == 0)):  # -> double_stance, spec/carry_assist.yaml:107: enable and leg_l.stance and leg_r.stance
+        elif ((in_enable and (st_leg_l == 0)) and (st_leg_r == 0)):  # -> double_stance, spec/carry_assist.yaml:110: enable and leg_l.stance and leg_r.stance
             st_gait = 1
             t = 0
-        elif ((in_enable and (st_leg_l == 0)) and (st_leg_r == 1)):  # -> single_stance_l, spec/carry_assist.yaml:108: enable and leg_l.stance and leg_r.swing
+        elif ((in_enable and (st_leg_l == 0)) and (st_leg_r == 1)):  # -> single_stance_l, spec/carry_assist.yaml:111: enable and leg_l.stance and leg_r.swing
             st_gait = 2
             t = 0
     elif st_gait == 4:  # fault
-        if (sig_sensors_ok and (not in_enable)):  # -> disabled, spec/carry_assist.yaml:105: sensors_ok and not enable
+        if (sig_sensors_ok and (not in_enable)):  # -> disabled, spec/carry_assist.yaml:108: sensors_ok and not enable
             st_gait = 0
             t = 0
     s.gait = st_gait
@@ -363,8 +363,8 @@ def step(s: State, p: Params, inp: Mapping[str, Any]) -> dict[str, Any]:
     out_gait_k_l = C_0 if st_gait == 0 else p.k_double if st_gait == 1 else p.k_single if st_gait == 2 else p.k_swing if st_gait == 3 else C_0
     out_gait_k_r = C_0 if st_gait == 0 else p.k_double if st_gait == 1 else p.k_swing if st_gait == 2 else p.k_single if st_gait == 3 else C_0
     # outputs, from the post-transition states
-    v = out_gait_k_l  # k_l, spec/carry_assist.yaml:112
-    # ramp, spec/carry_assist.yaml:112: a new target starts from the current value
+    v = out_gait_k_l  # k_l, spec/carry_assist.yaml:115
+    # ramp, spec/carry_assist.yaml:115: a new target starts from the current value
     if first:
         s.ramp_y[0] = s.ramp_start[0] = s.ramp_target[0] = v
     elif v != s.ramp_target[0]:
@@ -382,8 +382,8 @@ def step(s: State, p: Params, inp: Mapping[str, Any]) -> dict[str, Any]:
         s.ramp_y[0] = s.ramp_start[0] + (v - s.ramp_start[0]) * sh
     v = s.ramp_y[0]
     o_k_l = C_0 if not (v - v == 0) else (C_0 if v < C_0 else (C_1 if v > C_1 else v))
-    v = out_gait_k_r  # k_r, spec/carry_assist.yaml:113
-    # ramp, spec/carry_assist.yaml:113: a new target starts from the current value
+    v = out_gait_k_r  # k_r, spec/carry_assist.yaml:116
+    # ramp, spec/carry_assist.yaml:116: a new target starts from the current value
     if first:
         s.ramp_y[1] = s.ramp_start[1] = s.ramp_target[1] = v
     elif v != s.ramp_target[1]:
@@ -401,23 +401,23 @@ def step(s: State, p: Params, inp: Mapping[str, Any]) -> dict[str, Any]:
         s.ramp_y[1] = s.ramp_start[1] + (v - s.ramp_start[1]) * sh
     v = s.ramp_y[1]
     o_k_r = C_0 if not (v - v == 0) else (C_0 if v < C_0 else (C_1 if v > C_1 else v))
-    v = (C_0 if (st_gait == 4) else (o_k_l * sig_tau_exo))  # tau_l, spec/carry_assist.yaml:114
+    v = (C_0 if (st_gait == 4) else (o_k_l * sig_tau_exo))  # tau_l, spec/carry_assist.yaml:117
     o_tau_l = C_0 if not (v - v == 0) else (C_0 if v < C_0 else (C_40 if v > C_40 else v))
-    v = (C_0 if (st_gait == 4) else (o_k_r * sig_tau_exo))  # tau_r, spec/carry_assist.yaml:115
+    v = (C_0 if (st_gait == 4) else (o_k_r * sig_tau_exo))  # tau_r, spec/carry_assist.yaml:118
     o_tau_r = C_0 if not (v - v == 0) else (C_0 if v < C_0 else (C_40 if v > C_40 else v))
     s.started = True
     violated = []
-    if not ((((o_tau_l >= C_0) and (o_tau_l <= p.k_myo)) and (o_tau_r >= C_0)) and (o_tau_r <= p.k_myo)):  # spec/carry_assist.yaml:118
+    if not ((((o_tau_l >= C_0) and (o_tau_l <= p.k_myo)) and (o_tau_r >= C_0)) and (o_tau_r <= p.k_myo)):  # spec/carry_assist.yaml:121
         violated.append("torque_bounded")
-    if not ((not (st_gait == 4)) or ((o_tau_l == C_0) and (o_tau_r == C_0))):  # spec/carry_assist.yaml:119
+    if not ((not (st_gait == 4)) or ((o_tau_l == C_0) and (o_tau_r == C_0))):  # spec/carry_assist.yaml:122
         violated.append("fault_is_zero")
-    if not ((not (((st_gait == 0) and (s.ramp_k[0] >= s.ramp_n[0])) and (s.ramp_k[1] >= s.ramp_n[1]))) or ((o_tau_l == C_0) and (o_tau_r == C_0))):  # spec/carry_assist.yaml:120
+    if not ((not (((st_gait == 0) and (s.ramp_k[0] >= s.ramp_n[0])) and (s.ramp_k[1] >= s.ramp_n[1]))) or ((o_tau_l == C_0) and (o_tau_r == C_0))):  # spec/carry_assist.yaml:123
         violated.append("disabled_settles_to_zero")
-    if not ((not (((p.k_swing == C_0) and (st_gait == 2)) and (s.ramp_k[1] >= s.ramp_n[1]))) or (o_tau_r == C_0)):  # spec/carry_assist.yaml:121
+    if not ((not (((p.k_swing == C_0) and (st_gait == 2)) and (s.ramp_k[1] >= s.ramp_n[1]))) or (o_tau_r == C_0)):  # spec/carry_assist.yaml:124
         violated.append("swing_leg_free_r")
-    if not ((not (((p.k_swing == C_0) and (st_gait == 3)) and (s.ramp_k[0] >= s.ramp_n[0]))) or (o_tau_l == C_0)):  # spec/carry_assist.yaml:122
+    if not ((not (((p.k_swing == C_0) and (st_gait == 3)) and (s.ramp_k[0] >= s.ramp_n[0]))) or (o_tau_l == C_0)):  # spec/carry_assist.yaml:125
         violated.append("swing_leg_free_l")
-    if not ((((o_k_l >= C_0) and (o_k_l <= C_1)) and (o_k_r >= C_0)) and (o_k_r <= C_1)):  # spec/carry_assist.yaml:123
+    if not ((((o_k_l >= C_0) and (o_k_l <= C_1)) and (o_k_r >= C_0)) and (o_k_r <= C_1)):  # spec/carry_assist.yaml:126
         violated.append("factors_in_unit_range")
     return {
         "k_l": o_k_l,
