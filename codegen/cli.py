@@ -98,6 +98,31 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     return EXIT_VIOLATED if result.violated else EXIT_OK
 
 
+def cmd_evaluate(args: argparse.Namespace) -> int:
+    import json
+
+    from gaitspec.sim.evaluate import evaluate_result, format_evaluation
+    from gaitspec.sim.tracefile import load_trace
+
+    spec = _spec(args)
+    trace = load_trace(spec, args.trace, args.binding)
+    ev = evaluate_result(spec, trace, _run(spec, trace, None, args.backend))
+    print(json.dumps(ev, indent=2) if args.json else format_evaluation(ev))
+    return EXIT_OK
+
+
+def cmd_compare_variants(args: argparse.Namespace) -> int:
+    from gaitspec.sim.tracefile import load_trace
+    from gaitspec.sim.variants import compare_variants
+
+    spec = _spec(args)
+    trace = load_trace(spec, args.trace, args.binding)
+    report = compare_variants(spec, trace, Path(args.output))
+    print(report.read_text(encoding="utf-8").split("\n\nDefinitions")[0])
+    print(f"\nwrote {report} (with the plots beside it)")
+    return EXIT_OK
+
+
 def cmd_demo(args: argparse.Namespace) -> int:
     from gaitspec.sim.demo import run_demo
 
@@ -126,6 +151,15 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--binding", help="column binding file (default: detected from the header)")
     s.add_argument("--backend", choices=["python", "c"], default="python")
     s.add_argument("-o", "--output", help="write per-tick states and outputs to this CSV")
+    e = spec_cmd("evaluate", "compare detected gait events with the trace's reference contact", cmd_evaluate)
+    e.add_argument("--trace", required=True, help="CSV trace with contact_l and contact_r")
+    e.add_argument("--binding", help="column binding file (default: detected from the header)")
+    e.add_argument("--backend", choices=["python", "c"], default="python")
+    e.add_argument("--json", action="store_true", help="print the evaluation as JSON (docs/evaluation.md)")
+    v = spec_cmd("compare-variants", "compare the transition-smoothing variants on a trace", cmd_compare_variants)
+    v.add_argument("--trace", required=True, help="CSV trace (a reference contact makes the per-stride metrics)")
+    v.add_argument("--binding", help="column binding file (default: detected from the header)")
+    v.add_argument("-o", "--output", default="variants", help="directory for the report and plots (default: variants)")
     d = sub.add_parser("demo", help="run the default spec on the bundled recordings")
     d.add_argument("-o", "--output", default="gaitspec-demo", help="directory for the report (default: gaitspec-demo)")
     d.add_argument("--set", action="append", metavar="NAME=VALUE")

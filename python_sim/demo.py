@@ -13,9 +13,13 @@ from gaitspec import ir
 from gaitspec.frontend import load_spec
 from gaitspec.specs import bundled
 
+from .evaluate import evaluate_result
 from .runner import run_python
 from .trace import RunResult, Trace
 from .tracefile import load_trace
+from .variants import compare_variants
+
+REPORT_RECORD = "gaitpdb_GaCo02_01.csv"
 
 
 @dataclass(frozen=True)
@@ -51,6 +55,12 @@ def _ref_strikes(trace: Trace, leg: str) -> int:
     return int(np.count_nonzero(c[1:] & ~c[:-1]))
 
 
+def _accuracy(spec: ir.Spec, trace: Trace, result: RunResult) -> str:
+    ev = evaluate_result(spec, trace, result)
+    o = ev["overall"]
+    return f"{100 * o['f1']:5.1f} {o['error_ms']['mae']:5.1f}"
+
+
 def case_row(spec: ir.Spec, name: str, trace: Trace, result: RunResult) -> str:
     gait = result.states["gait"]
     names = result.state_names["gait"]
@@ -62,11 +72,12 @@ def case_row(spec: ir.Spec, name: str, trace: Trace, result: RunResult) -> str:
     return (f"  {name:<24} {_entries(leg_l, stance):>3}/{_entries(leg_r, stance):<3} "
             f"{_ref_strikes(trace, 'l'):>3}/{_ref_strikes(trace, 'r'):<3} "
             f"{share['double_stance']:6.1f} {share['single_stance_l']:6.1f} {share['single_stance_r']:6.1f} "
-            f"{share['fault'] + share['disabled']:5.1f}   {np.mean(tl):5.2f} {np.max(tl):5.2f}   {np.mean(tr):5.2f} {np.max(tr):5.2f}")
+            f"{share['fault'] + share['disabled']:5.1f}   {np.mean(tl):5.2f} {np.max(tl):5.2f}   {np.mean(tr):5.2f} {np.max(tr):5.2f}"
+            f"   {_accuracy(spec, trace, result)}")
 
 
-HEADER = ("  record                   strides  ref      double  sngl L  sngl R  idle    tau_l mean/peak  tau_r mean/peak\n"
-          "                           (L/R)    (L/R)    %       %       %       %       Nm               Nm")
+HEADER = ("  record                   strides  ref      double  sngl L  sngl R  idle    tau_l mean/peak  tau_r mean/peak   F1    MAE\n"
+          "                           (L/R)    (L/R)    %       %       %       %       Nm               Nm                %     ms")
 
 
 def run_demo(out_dir: Path, backend_check: bool = True, report: bool = True,
@@ -85,5 +96,14 @@ def run_demo(out_dir: Path, backend_check: bool = True, report: bool = True,
             result = run_python(spec, trace, {"framework": case.framework})
             runs.append((case, rec, trace, result))
             print(case_row(spec, rec.removesuffix(".csv"), trace, result))
+    print("\nstrides: heel strikes detected (ref: in the recording's contact); idle: disabled or fault;")
+    print("F1 and MAE: detected heel strikes and toe-offs against the reference contact (docs/evaluation.md)")
+    if report:
+        trace = load_trace(spec, data_file(REPORT_RECORD))
+        path = compare_variants(spec, trace, out_dir / "variants")
+        table = path.read_text(encoding="utf-8").split("\n\nDefinitions")[0]
+        print(f"\nTransition-smoothing variants on {REPORT_RECORD} (foot sensors):")
+        print("\n".join(table.splitlines()[4:]))
+        print(f"\nreport with plots: {path}")
     print(f"\ndone in {time.perf_counter() - t0:.1f} s")
     return 0
