@@ -24,9 +24,9 @@ from typing import Any
 import numpy as np
 
 from gaitspec.frontend import load_spec
-from gaitspec.sim.accuracy import SPLITS, accuracy_rows, data_file, format_accuracy
+from gaitspec.sim.accuracy import SPLITS, accuracy_rows, format_accuracy
 from gaitspec.sim.evaluate import evaluate
-from gaitspec.sim.tracefile import load_trace
+from gaitspec.sim.tracefile import bundled_recording, load_trace
 from gaitspec.specs import bundled
 
 GRIDS: dict[str, dict[str, list[Any]]] = {
@@ -83,7 +83,7 @@ def main() -> int:
         if args.framework and fw not in args.framework:
             continue
         t0 = time.perf_counter()
-        trace = load_trace(spec, data_file(split.tune))
+        trace = load_trace(spec, bundled_recording(split.tune))
         best = {k: defaults[k] for k in GRIDS[fw]}
         best_cost = float("inf")
         for _ in range(args.rounds):

@@ -8,14 +8,12 @@ table that README and bench/accuracy.py show.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from importlib import resources
-from pathlib import Path
 from typing import Any
 
 from gaitspec import ir
 
 from .evaluate import EVENTS, evaluate, pool_blocks
-from .tracefile import load_trace
+from .tracefile import bundled_recording, load_trace
 
 # Published anchors the issue asks us to beat.
 ANCHORS = (
@@ -44,10 +42,6 @@ SPLITS = (
     Split("actuators_velocity", "gaitprint", *_GAITPRINT),
 )
 
-
-def data_file(name: str) -> Path:
-    """A bundled recording (python_sim/data)."""
-    return Path(str(resources.files("gaitspec.sim").joinpath("data", name)))
 
 
 @dataclass(frozen=True)
@@ -82,7 +76,7 @@ def accuracy_rows(spec: ir.Spec, params: dict[str, Any] | None = None,
         evs: dict[str, dict[str, Any]] = {}
         for rec in split.records:
             if rec not in traces:
-                traces[rec] = load_trace(spec, data_file(rec))
+                traces[rec] = load_trace(spec, bundled_recording(rec))
             evs[rec] = evaluate(spec, traces[rec], {**(params or {}), "framework": split.framework})
             rows.append(_row(split, rec, "tune" if rec == split.tune else "test", [evs[rec]]))
         rows.append(_row(split, "test (pooled)", "pooled", [evs[r] for r in split.test]))

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
-from importlib import resources
 from pathlib import Path
 
 import numpy as np
@@ -16,7 +15,7 @@ from gaitspec.specs import bundled
 from .evaluate import evaluate_result
 from .runner import run_python
 from .trace import RunResult, Trace
-from .tracefile import load_trace
+from .tracefile import bundled_recording, load_trace
 from .variants import compare_variants
 
 REPORT_RECORD = "gaitpdb_GaCo02_01.csv"
@@ -38,9 +37,6 @@ CASES = (
          ("gaitprint_healthy_young.csv", "gaitprint_healthy_middle.csv")),
 )
 
-
-def data_file(name: str) -> Path:
-    return Path(str(resources.files("gaitspec.sim").joinpath("data", name)))
 
 
 def _entries(seq: np.ndarray, state: int) -> int:
@@ -92,14 +88,14 @@ def run_demo(out_dir: Path, backend_check: bool = True, report: bool = True,
         print(f"\n{case.title}")
         print(HEADER)
         for rec in case.records:
-            trace = load_trace(spec, data_file(rec))
+            trace = load_trace(spec, bundled_recording(rec))
             result = run_python(spec, trace, {"framework": case.framework})
             runs.append((case, rec, trace, result))
             print(case_row(spec, rec.removesuffix(".csv"), trace, result))
     print("\nstrides: heel strikes detected (ref: in the recording's contact); idle: disabled or fault;")
     print("F1 and MAE: detected heel strikes and toe-offs against the reference contact (docs/evaluation.md)")
     if report:
-        trace = load_trace(spec, data_file(REPORT_RECORD))
+        trace = load_trace(spec, bundled_recording(REPORT_RECORD))
         path = compare_variants(spec, trace, out_dir / "variants")
         table = path.read_text(encoding="utf-8").split("\n\nDefinitions")[0]
         print(f"\nTransition-smoothing variants on {REPORT_RECORD} (foot sensors):")

@@ -61,6 +61,11 @@ def bundled_bindings() -> list[Path]:
     return sorted(Path(str(p)) for p in root.iterdir() if str(p).endswith(".yaml"))
 
 
+def bundled_recording(name: str) -> Path:
+    """A recording shipped in python_sim/data, such as `gaitpdb_GaCo01_01.csv`."""
+    return Path(str(resources.files("gaitspec.sim").joinpath("data", name)))
+
+
 def load_binding(path: str | Path) -> Binding:
     file = str(path)
     try:

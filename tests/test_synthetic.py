@@ -9,7 +9,6 @@ import pytest
 
 from gaitspec import ir
 from gaitspec.sim import gaitstats as gs
-from gaitspec.sim.accuracy import data_file
 from gaitspec.sim.runner import run_python
 from gaitspec.sim.synthetic import (
     Enable,
@@ -24,7 +23,7 @@ from gaitspec.sim.synthetic import (
     write_csv,
 )
 from gaitspec.sim.trace import NEVER_MS
-from gaitspec.sim.tracefile import load_trace
+from gaitspec.sim.tracefile import bundled_recording, load_trace
 
 GAITPDB = ("gaitpdb_GaCo01_01.csv", "gaitpdb_GaCo02_01.csv", "gaitpdb_GaCo03_01.csv")
 GAITPRINT = ("gaitprint_healthy_young.csv", "gaitprint_healthy_middle.csv")
@@ -40,7 +39,7 @@ WAVE_CORR = 0.95  # mean hip-velocity stride waveform correlates >= 0.95 with ea
 
 
 def _csv(name: str) -> np.ndarray:
-    return np.genfromtxt(data_file(name), delimiter=",", names=True)
+    return np.genfromtxt(bundled_recording(name), delimiter=",", names=True)
 
 
 @pytest.fixture(scope="module")

@@ -13,10 +13,9 @@ import pytest
 
 from gaitspec import ir
 from gaitspec.sim import variants as V
-from gaitspec.sim.accuracy import data_file
 from gaitspec.sim.progress import Progress
 from gaitspec.sim.trace import Trace
-from gaitspec.sim.tracefile import load_trace
+from gaitspec.sim.tracefile import bundled_recording, load_trace
 
 # Peak slope and peak second derivative of each ramp shape on [0, 1] (s', s'' maxima), the
 # analytic values the CasADi bound must reproduce; used when the verifier is not installed.
@@ -49,7 +48,7 @@ def provider() -> Iterator[V.PeakRates]:
 
 @pytest.fixture(scope="module")
 def walk(default_spec: ir.Spec) -> Trace:
-    return load_trace(default_spec, data_file("gaitpdb_GaCo01_01.csv")).slice(0, 2000)
+    return load_trace(default_spec, bundled_recording("gaitpdb_GaCo01_01.csv")).slice(0, 2000)
 
 
 @pytest.fixture(scope="module")
@@ -145,7 +144,7 @@ def test_report(default_spec: ir.Spec, walk: Trace, tmp_path: Path, provider: V.
         assert f"]({png})" in text
     data = json.loads((tmp_path / "fs" / "variants.json").read_text(encoding="utf-8"))
     assert [r["name"] for r in data["rows"]] == [v.name for v in vs]
-    hips = load_trace(default_spec, data_file("gaitprint_healthy_middle.csv")).slice(0, 800)
+    hips = load_trace(default_spec, bundled_recording("gaitprint_healthy_middle.csv")).slice(0, 800)
     report = V.compare_variants(default_spec, hips, tmp_path / "av", {"framework": "actuators_velocity"},
                                 variants=vs[:2], progress=False)
     assert (tmp_path / "av" / "fig1.png").exists() and "actuators_velocity" in report.read_text(encoding="utf-8")
