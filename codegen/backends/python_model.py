@@ -160,6 +160,8 @@ class _Emitter:
             "",
             "def _shape(shape: str, x):",
             '    """Ramp shape on [0, 1], a polynomial in Horner form (the same order as in C)."""',
+            '    if shape == "none":  # reached only if the shape is switched to none mid-ramp: jump',
+            f"        return {self.const(1.0)}",
             '    if shape == "linear":',
             "        return x",
             '    if shape == "smoothstep":',

@@ -112,6 +112,8 @@ def _abs(x):
 
 def _shape(shape: str, x):
     """Ramp shape on [0, 1], a polynomial in Horner form (the same order as in C)."""
+    if shape == "none":  # reached only if the shape is switched to none mid-ramp: jump
+        return C_1
     if shape == "linear":
         return x
     if shape == "smoothstep":

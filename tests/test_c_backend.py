@@ -1,0 +1,240 @@
+"""The C backend: committed output is current, strict compiles, the format lock, the C API."""
+
+from __future__ import annotations
+
+import dataclasses
+import re
+import shutil
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from gaitspec import GENERATOR_FORMAT, ir
+from gaitspec.backends.c_model import generate_c, write_c
+from gaitspec.cli import main
+from gaitspec.frontend import load_spec
+from gaitspec.sim.cbridge import first_difference, run_c
+from gaitspec.sim.runner import run_python
+from gaitspec.sim.tracefile import load_trace
+
+from .conftest import DEFAULT_SPEC, ROOT, spec_from
+
+GENERATED = ROOT / "generated_c"
+RUNTIME = ROOT / "hw_runtime"
+STRICT = ["-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-Wconversion", "-Wdouble-promotion",
+          "-Wshadow", "-ffp-contract=off"]
+COMPILERS = [c for c in ("gcc", "clang") if shutil.which(c)]
+
+
+def _spec(real: str = "float32") -> ir.Spec:
+    spec = load_spec(DEFAULT_SPEC)
+    return spec if spec.real == real else dataclasses.replace(spec, real=real)
+
+
+def _cc(args: list[str], cc: str = "gcc") -> subprocess.CompletedProcess[str]:
+    return subprocess.run([cc, *args], capture_output=True, text=True)
+
+
+def test_committed_c_is_current() -> None:
+    files = generate_c(load_spec(DEFAULT_SPEC), "spec/carry_assist.yaml")
+    for name, text in files.items():
+        assert (GENERATED / name).read_text() == text, (
+            f"generated_c/{name} is stale: run `gaitspec generate spec/carry_assist.yaml --c-dir generated_c`")
+
+
+def test_write_c_cites_a_relative_spec_path(tmp_path: Path) -> None:
+    paths = write_c(load_spec(DEFAULT_SPEC), tmp_path)
+    assert sorted(p.name for p in paths) == ["carry_assist.c", "carry_assist.h"]
+    text = (tmp_path / "carry_assist.c").read_text()
+    assert re.search(r"/\* spec carry_assist\.yaml:\d+ \*/|carry_assist\.yaml:\d+", text)
+    assert str(ROOT) not in text and str(tmp_path) not in text
+
+
+@pytest.mark.parametrize("real", ["float32", "float64"])
+@pytest.mark.parametrize("opt", ["-O0", "-O2"])
+@pytest.mark.parametrize("cc", COMPILERS)
+def test_compiles_without_warnings(tmp_path: Path, cc: str, opt: str, real: str) -> None:
+    write_c(_spec(real), tmp_path, "spec/carry_assist.yaml")
+    for monitor in ("0", "1"):
+        res = _cc([*STRICT, opt, f"-DCARRY_ASSIST_CHECK_INVARIANTS={monitor}", "-c", str(tmp_path / "carry_assist.c"),
+                   "-o", str(tmp_path / "x.o")], cc)
+        assert res.returncode == 0 and not res.stderr, res.stderr
+
+
+def test_step_needs_no_library_and_has_no_globals(tmp_path: Path) -> None:
+    """No libm, no malloc, no data or bss: the object file references nothing and defines only code."""
+    write_c(_spec(), tmp_path, "spec/carry_assist.yaml")
+    obj = tmp_path / "x.o"
+    assert _cc([*STRICT, "-O2", "-c", str(tmp_path / "carry_assist.c"), "-o", str(obj)]).returncode == 0
+    nm = subprocess.run(["nm", str(obj)], capture_output=True, text=True, check=True).stdout
+    kinds = {line.split()[-2]: line.split()[-1] for line in nm.splitlines() if line.strip()}
+    assert not [s for k, s in kinds.items() if k == "U"], nm
+    assert not [line for line in nm.splitlines() if re.search(r"\s[BbDdCc]\s", line)], nm
+    text = (tmp_path / "carry_assist.c").read_text() + (tmp_path / "carry_assist.h").read_text()
+    assert "#include <math.h>" not in text and "malloc" not in text
+
+
+def _format_check(tmp_path: Path, generated_format: int, runtime_first: bool) -> subprocess.CompletedProcess[str]:
+    files = generate_c(_spec(), "spec/carry_assist.yaml")
+    header = files["carry_assist.h"]
+    if generated_format != GENERATOR_FORMAT:
+        header = header.replace(f"_GENERATOR_FORMAT {GENERATOR_FORMAT}", f"_GENERATOR_FORMAT {generated_format}")
+        header = header.replace(f"GAITSPEC_GENERATED_FORMAT {GENERATOR_FORMAT}", f"GAITSPEC_GENERATED_FORMAT {generated_format}")
+    (tmp_path / "carry_assist.h").write_text(header)
+    includes = ['#include "gaitspec_runtime.h"', '#include "carry_assist.h"']
+    if not runtime_first:
+        includes.reverse()
+    (tmp_path / "main.c").write_text("\n".join([*includes, "int main(void) { return 0; }", ""]))
+    return _cc([*STRICT, "-I", str(tmp_path), "-I", str(RUNTIME), "-c", str(tmp_path / "main.c"), "-o", str(tmp_path / "m.o")])
+
+
+@pytest.mark.parametrize("runtime_first", [True, False])
+def test_runtime_refuses_another_generator_format(tmp_path: Path, runtime_first: bool) -> None:
+    assert _format_check(tmp_path, GENERATOR_FORMAT, runtime_first).returncode == 0
+    res = _format_check(tmp_path, GENERATOR_FORMAT + 1, runtime_first)
+    assert res.returncode != 0
+    assert "#error" in res.stderr and "regenerate" in res.stderr
+
+
+def test_header_carries_hash_and_format() -> None:
+    spec = load_spec(DEFAULT_SPEC)
+    header = generate_c(spec, "spec/carry_assist.yaml")["carry_assist.h"]
+    assert f'#define CARRY_ASSIST_SPEC_HASH "{spec.source_hash}"' in header
+    assert f"#define CARRY_ASSIST_SPEC_HASH32 UINT32_C(0x{spec.source_hash[:8]})" in header
+    assert f"#define CARRY_ASSIST_GENERATOR_FORMAT {GENERATOR_FORMAT}" in header
+
+
+def test_every_guard_and_output_cites_the_spec() -> None:
+    spec = load_spec(DEFAULT_SPEC)
+    source = generate_c(spec, "spec/carry_assist.yaml")["carry_assist.c"]
+    for m in spec.machines:
+        for t in m.transitions:
+            assert f"spec/carry_assist.yaml:{t.loc.line}: {t.text} */" in source
+    for o in spec.outputs:
+        assert f"/* output {o.name}, spec/carry_assist.yaml:{o.loc.line} */" in source
+    assert source.count("default: /* defensive") == len(spec.machines)
+
+
+_API_TEST = r"""
+#include <stdio.h>
+#include "carry_assist.h"
+
+static int fails = 0;
+#define CHECK(c) do { if (!(c)) { printf("FAIL line %d: %s\n", __LINE__, #c); fails++; } } while (0)
+
+int main(void)
+{
+    carry_assist_params p;
+    carry_assist_state s;
+    carry_assist_inputs in = {0};
+    carry_assist_outputs o;
+    double nan = 0.0;
+    nan = nan / nan;
+    carry_assist_params_init(&p);
+    CHECK(carry_assist_set_param(&p, CARRY_ASSIST_PARAM_DEBOUNCE_MS, 80.0) == CARRY_ASSIST_OK
+          && p.debounce_ms__ticks == 8u);
+    CHECK(carry_assist_set_param(&p, CARRY_ASSIST_PARAM_K_MYO, 41.0) == CARRY_ASSIST_ERANGE);
+    CHECK(carry_assist_set_param(&p, CARRY_ASSIST_PARAM_K_MYO, nan) == CARRY_ASSIST_ERANGE);
+    CHECK(p.k_myo == 10.0f);
+    CHECK(carry_assist_set_param(&p, CARRY_ASSIST_PARAM_K_MYO, 40.0) == CARRY_ASSIST_OK && p.k_myo == 40.0f);
+    CHECK(carry_assist_set_param(&p, CARRY_ASSIST_PARAM_FRAMEWORK, 1.5) == CARRY_ASSIST_ERANGE);
+    CHECK(carry_assist_set_param(&p, CARRY_ASSIST_PARAM_FRAMEWORK, 3.0) == CARRY_ASSIST_ERANGE);
+    CHECK(carry_assist_set_param(&p, CARRY_ASSIST_PARAM_FRAMEWORK, -1.0) == CARRY_ASSIST_ERANGE);
+    CHECK(carry_assist_set_param(&p, CARRY_ASSIST_PARAM_FRAMEWORK, 2.0) == CARRY_ASSIST_OK
+          && p.framework == CARRY_ASSIST_FRAMEWORK_ACTUATORS_VELOCITY);
+    CHECK(carry_assist_set_param(&p, (carry_assist_param_id)99, 0.0) == CARRY_ASSIST_EUNKNOWN);
+    CHECK(carry_assist_set_param(&p, CARRY_ASSIST_PARAM_DEBOUNCE_MS, 95.0) == CARRY_ASSIST_OK
+          && p.debounce_ms__ticks == 10u);
+    carry_assist_params_init(&p);
+    CHECK(carry_assist_set_param(&p, CARRY_ASSIST_PARAM_K_MYO, 10.0) == CARRY_ASSIST_OK);
+    CHECK(carry_assist_set_param(&p, CARRY_ASSIST_PARAM_K_DOUBLE, 0.5) == CARRY_ASSIST_OK);
+    carry_assist_init(&s);
+    in.emg = 0.5f; in.enable = true;
+    carry_assist_step(&s, &p, &in, &o);
+    CHECK(s.gait == CARRY_ASSIST_GAIT_DOUBLE_STANCE && o.tau_l == 2.5f);
+    /* a corrupted state value enters fault (gait) or the initial state (legs, which have no fault) */
+    s.gait = 77u; s.leg_l = 9u;
+    carry_assist_step(&s, &p, &in, &o);
+    CHECK(s.gait == CARRY_ASSIST_GAIT_FAULT && o.tau_l == 0.0f && o.tau_r == 0.0f);
+    CHECK(s.leg_l == CARRY_ASSIST_LEG_L_STANCE && s.leg_l__ticks == 0u);
+    return fails;
+}
+"""
+
+
+def test_c_api_setter_and_defensive_default(tmp_path: Path) -> None:
+    write_c(_spec(), tmp_path, "spec/carry_assist.yaml")
+    (tmp_path / "api.c").write_text(_API_TEST)
+    exe = tmp_path / "api"
+    res = _cc(["-std=c99", "-O2", "-ffp-contract=off", "-I", str(tmp_path), str(tmp_path / "api.c"),
+               str(tmp_path / "carry_assist.c"), "-o", str(exe)])
+    assert res.returncode == 0, res.stderr
+    run = subprocess.run([str(exe)], capture_output=True, text=True)
+    assert run.returncode == 0, run.stdout
+
+
+def test_run_c_checks_parameters_like_the_model() -> None:
+    spec = load_spec(DEFAULT_SPEC)
+    trace = load_trace(spec, ROOT / "python_sim" / "data" / "gaitpdb_GaCo01_01.csv").slice(0, 10)
+    for bad in ({"k_myo": 41}, {"nope": 1}, {"framework": "walking"}, {"framework": 3}, {"framework": 1.0},
+                {"emg_max": float("nan")}):
+        with pytest.raises(ValueError) as c_err:
+            run_c(spec, trace, bad)
+        with pytest.raises(ValueError) as py_err:
+            run_python(spec, trace, bad)
+        assert str(c_err.value) == str(py_err.value)
+
+
+@pytest.mark.parametrize("recording, framework", [
+    ("gaitpdb_GaCo01_01.csv", "foot_sensors"), ("gaitpdb_GaCo03_01.csv", "foot_sensors_2"),
+    ("gaitprint_healthy_young.csv", "actuators_velocity"),
+])
+def test_c_agrees_with_python_on_the_recordings(recording: str, framework: str) -> None:
+    spec = load_spec(DEFAULT_SPEC)
+    trace = load_trace(spec, ROOT / "python_sim" / "data" / recording)
+    params = {"framework": framework, "ramp": "minjerk", "ramp_on_ms": 120, "ramp_off_ms": 60}
+    py, c = run_python(spec, trace, params), run_c(spec, trace, params)
+    assert first_difference(spec, py, c) is None
+    for o in py.outputs:
+        assert np.array_equal(py.outputs[o].view(np.int64), c.outputs[o].view(np.int64))
+    assert py.violated == c.violated
+    assert len(set(py.states["gait"])) >= 3  # the recording exercises the machine
+
+
+def test_names_that_collide_in_c_are_refused(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    text = """
+gaitspec: 1
+name: clash
+rate_hz: 100
+inputs:
+  x: {range: [0, 1], fresh_ms: 10}
+machines:
+  a: {initial: b_c, states: [b_c]}
+  a_b: {initial: c, states: [c]}
+outputs:
+  y: {expr: "x", range: [0, 1]}
+"""
+    with pytest.raises(ValueError, match="CLASH_A_B_C"):
+        generate_c(spec_from(text), "t.yaml")
+    path = tmp_path / "clash.yaml"
+    path.write_text(text)
+    assert main(["generate", str(path), "-o", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert str(path) in err and "CLASH_A_B_C" in err and "Traceback" not in err
+
+
+@pytest.mark.skipif(shutil.which("valgrind") is None, reason="valgrind is not installed")
+def test_generated_step_costs_at_most_1_2_of_the_hand_written_one() -> None:
+    import sys
+
+    sys.path.insert(0, str(ROOT / "bench"))
+    try:
+        import step_cost
+    finally:
+        sys.path.pop(0)
+    rows = step_cost.run(ticks=1500)
+    for r in rows:
+        assert r["same"], f"{r['case']}: the hand-written and the generated step disagree"
+        assert float(str(r["ratio"])) <= step_cost.TARGET, r
