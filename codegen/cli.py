@@ -38,6 +38,7 @@ def cmd_validate(args: argparse.Namespace) -> int:
 
 def generate_files(spec_path: str, overrides: dict[str, str], c_dir: Path | None, py_dir: Path | None) -> list[Path]:
     """Regenerate the C and Python outputs of a spec; returns the files written."""
+    from .backends.c_model import generate_c
     from .backends.python_model import generate_python
 
     spec = load_spec(spec_path, overrides)
@@ -48,15 +49,14 @@ def generate_files(spec_path: str, overrides: dict[str, str], c_dir: Path | None
         target.write_text(generate_python(spec, _cited(spec_path)), encoding="utf-8")
         written.append(target)
     if c_dir is not None:
+        c_dir.mkdir(parents=True, exist_ok=True)
         try:
-            from .backends.c_model import generate_c
-        except ImportError:  # the C backend is an optional module until it lands
-            generate_c = None
-        if generate_c is not None:
-            c_dir.mkdir(parents=True, exist_ok=True)
-            for name, text in generate_c(spec, _cited(spec_path)).items():
-                (c_dir / name).write_text(text, encoding="utf-8")
-                written.append(c_dir / name)
+            c_files = generate_c(spec, _cited(spec_path))
+        except ValueError as exc:  # a spec the C backend cannot name uniquely
+            raise SpecError(None, f"{spec_path}: {exc}") from None
+        for name, text in c_files.items():
+            (c_dir / name).write_text(text, encoding="utf-8")
+            written.append(c_dir / name)
     return written
 
 
@@ -123,6 +123,27 @@ def cmd_compare_variants(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def cmd_verify(args: argparse.Namespace) -> int:
+    from .verify.run import run_verify
+
+    spec = _spec(args)
+    status, text = run_verify(spec, args.json, out_dir=Path(args.output), replay_c=not args.no_c, strict=args.strict)
+    print(text)
+    return status
+
+
+def cmd_diagram(args: argparse.Namespace) -> int:
+    from .diagram import render_diagram
+
+    text = render_diagram(_spec(args), args.format)
+    if args.output:
+        Path(args.output).write_text(text, encoding="utf-8")
+        print(f"wrote {args.output}")
+    else:
+        print(text, end="" if text.endswith("\n") else "\n")
+    return EXIT_OK
+
+
 def cmd_demo(args: argparse.Namespace) -> int:
     from gaitspec.sim.demo import run_demo
 
@@ -160,6 +181,14 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument("--trace", required=True, help="CSV trace (a reference contact makes the per-stride metrics)")
     v.add_argument("--binding", help="column binding file (default: detected from the header)")
     v.add_argument("-o", "--output", default="variants", help="directory for the report and plots (default: variants)")
+    vf = spec_cmd("verify", "prove determinism, reachability, invariants, fault safety and rate bounds", cmd_verify)
+    vf.add_argument("--json", action="store_true", help="print the report as JSON")
+    vf.add_argument("-o", "--output", default="out/verify", help="directory for counterexample traces (default: out/verify)")
+    vf.add_argument("--no-c", action="store_true", help="replay counterexamples in the Python model only")
+    vf.add_argument("--strict", action="store_true", help="treat a bounded (not inductive) result as a failure")
+    dg = spec_cmd("diagram", "draw the machines with their guards", cmd_diagram)
+    dg.add_argument("--format", choices=["mermaid", "dot"], default="mermaid")
+    dg.add_argument("-o", "--output", help="write to this file instead of standard output")
     d = sub.add_parser("demo", help="run the default spec on the bundled recordings")
     d.add_argument("-o", "--output", default="gaitspec-demo", help="directory for the report (default: gaitspec-demo)")
     d.add_argument("--set", action="append", metavar="NAME=VALUE")

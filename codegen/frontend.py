@@ -258,6 +258,8 @@ class _Builder:
     # -------------------------------------------------------------- declarations
 
     def _input(self, name: str, key: Scalar, node: Node, index: int) -> None:
+        if name.endswith("_age_ms"):
+            raise SpecError(key.loc, f"input name '{name}' ends in '_age_ms', which names the age of an input in traces and C")
         m = _want_map(node, f"input '{name}'", key.loc)
         _check_keys(m, {"type", "shape", "unit", "range", "fresh_ms", "doc"}, f"input '{name}'")
         kind = Ty.REAL
@@ -874,8 +876,11 @@ class _Checker:
         for st in mach.states:
             if st.name == attr:
                 return ir.InState(Ty.BOOL, loc, mach, st.index), None
-        if (sc.where != "stateout" or sc.machine != mach.name) and (
-                attr in mach.out_units or attr in _state_out_keys(mach)):
+        is_key = attr in mach.out_units or attr in _state_out_keys(mach)
+        if is_key and sc.machine == mach.name:
+            raise self.err(node, f"'{node.name}.{attr}' is the value in the state after this machine's transition: "
+                                 "its own guards and state outputs cannot read it")
+        if is_key:
             return ir.StateOut(Ty.REAL, loc, mach, attr), mach.out_units.get(attr, DIMENSIONLESS)
         names = [s.name for s in mach.states] + list(mach.out_units)
         raise self.err(node, f"'{attr}' is neither a state nor an output key of machine '{mach.name}' (has: {', '.join(names)})")

@@ -306,6 +306,9 @@ class Spec:
     fault_bound_ms: float | None = None
     max_rate: dict[str, float] = field(default_factory=dict)  # output -> max |d/dt| per s
 
+    def __repr__(self) -> str:  # short: test tools print examples that hold a Spec
+        return f"Spec({self.name!r}, {self.file!r}, {self.real}, {self.rate_hz:g} Hz)"
+
     @property
     def dt_s(self) -> float:
         return 1.0 / self.rate_hz

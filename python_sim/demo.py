@@ -94,6 +94,9 @@ def run_demo(out_dir: Path, backend_check: bool = True, report: bool = True,
             print(case_row(spec, rec.removesuffix(".csv"), trace, result))
     print("\nstrides: heel strikes detected (ref: in the recording's contact); idle: disabled or fault;")
     print("F1 and MAE: detected heel strikes and toe-offs against the reference contact (docs/evaluation.md)")
+    status = 0
+    if backend_check:
+        status = cross_check_c(spec, runs)
     if report:
         trace = load_trace(spec, bundled_recording(REPORT_RECORD))
         path = compare_variants(spec, trace, out_dir / "variants")
@@ -102,4 +105,25 @@ def run_demo(out_dir: Path, backend_check: bool = True, report: bool = True,
         print("\n".join(table.splitlines()[4:]))
         print(f"\nreport with plots: {path}")
     print(f"\ndone in {time.perf_counter() - t0:.1f} s")
+    return status
+
+
+def cross_check_c(spec: ir.Spec, runs: list[tuple[Case, str, Trace, RunResult]]) -> int:
+    """Generate and compile the C, run it on the same traces, compare tick for tick."""
+    from .cbridge import build_c, first_difference, run_c
+
+    model = build_c(spec)
+    ticks = 0
+    differences = []
+    for case, rec, trace, result in runs:
+        c_result = run_c(spec, trace, {"framework": case.framework}, model=model)
+        ticks += trace.ticks
+        if (d := first_difference(spec, result, c_result)) is not None:
+            differences.append(f"  {rec} ({case.framework}): first difference at tick {d[0]}: {d[1]}")
+    print(f"\ngenerated C (C99, -O2 -ffp-contract=off, {spec.real}) against the Python model: "
+          f"{len(runs)} runs, {ticks} ticks:")
+    if differences:
+        print("\n".join(differences))
+        return 1
+    print("  identical states and bit-identical outputs on every tick")
     return 0

@@ -84,6 +84,11 @@ CASES = [
     ("chained_comparison", edit('s1: "x > th"', 's1: "0 < x < th"'), "< th", "comparisons do not chain"),
     ("settled_not_ramped", BASE + "invariants:\n  - \"settled(y)\"\n", "y)", "has no ramp"),
     ("enum_in_arithmetic", edit('s1: "x > th"', 's1: "mode + 1 > 0"'), "s1: |mode", "can only be compared with one of its members"),
+    ("own_output_key_in_guard",
+     edit("    initial: a\n", "    initial: a\n    out: {g: 1}\n").replace('when: "s1"}', 'when: "m.g > 0"}'),
+     "m.g > 0", "its own guards and state outputs cannot read it"),
+    ("age_suffix_name", edit("  x: {unit: N", "  x_age_ms: {unit: \"1\", range: [0, 1], fresh_ms: 5}\n  x: {unit: N"),
+     "x_age_ms", "ends in '_age_ms'"),
     ("if_branch_types", edit('s1: "x > th"', 's1: "if x > th then 1 else x > 0"'), "if x", "the two branches of 'if' differ in type"),
 ]
 

@@ -1,0 +1,24 @@
+"""All benchmarks, one table each: `python bench`.
+
+- step cost: callgrind instructions per tick, generated C step against a hand-written one;
+- detection accuracy of the three frameworks on the bundled recordings.
+
+Instruction counts and ratios measured in the same run are the figures to quote; wall-clock
+times on a shared machine are not.
+"""
+
+from __future__ import annotations
+
+import runpy
+import sys
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+
+status = 0
+for script in ("step_cost.py", "accuracy.py"):
+    print(f"## {script.removesuffix('.py').replace('_', ' ')}\n", flush=True)
+    sys.argv = [str(HERE / script)]
+    status |= runpy.run_path(str(HERE / script), run_name="bench")["main"]()
+    print(flush=True)
+sys.exit(status)
