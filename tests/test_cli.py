@@ -62,3 +62,48 @@ def test_demo_runs_on_the_bundled_recordings(tmp_path: Path) -> None:
     for name in ("gaitpdb_GaCo01_01", "gaitpdb_GaCo03_01", "gaitprint_healthy_young", "gaitprint_healthy_middle"):
         assert name in proc.stdout
     assert "actuators velocity" in proc.stdout and "2 FSRs per foot" in proc.stdout
+
+
+def test_simulate_with_the_c_backend_matches_python(tmp_path: Path) -> None:
+    rec = str(DATA / "gaitpdb_GaCo01_01.csv")
+    assert main(["simulate", str(DEFAULT_SPEC), "--trace", rec, "-o", str(tmp_path / "py.csv")]) == 0
+    assert main(["simulate", str(DEFAULT_SPEC), "--trace", rec, "--backend", "c", "-o", str(tmp_path / "c.csv")]) == 0
+    assert (tmp_path / "py.csv").read_text() == (tmp_path / "c.csv").read_text()
+
+
+def test_evaluate_json_has_the_documented_shape(capsys: pytest.CaptureFixture[str]) -> None:
+    import json
+
+    assert main(["evaluate", str(DEFAULT_SPEC), "--trace", str(DATA / "gaitprint_healthy_young.csv"),
+                 "--set", "framework=actuators_velocity", "--json"]) == 0
+    ev = json.loads(capsys.readouterr().out)
+    assert ev["framework"] == "actuators_velocity"
+    for leg in ("left", "right"):
+        for event in ("heel_strike", "toe_off"):
+            block = ev["legs"][leg][event]
+            assert {"reference", "detected", "missed", "extra", "error_ms"} <= set(block)
+            assert {"mean", "sd", "p95", "mae"} <= set(block["error_ms"])
+        assert 0.0 <= ev["legs"][leg]["phase_accuracy"] <= 1.0
+
+
+def test_compare_variants_writes_report_and_plots(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "v"
+    assert main(["compare-variants", str(DEFAULT_SPEC), "--trace", str(DATA / "gaitpdb_GaCo03_01.csv"), "-o", str(out)]) == 0
+    assert "| instant |" in capsys.readouterr().out
+    assert (out / "report.md").exists() and len(list(out.glob("*.png"))) >= 2
+
+
+def test_diagram_and_verify_keep_status_2_for_a_bad_spec(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("gaitspec: 1\nname: b\nrate_hz: 100\nmachines: {m: {initial: z, states: [a]}}\n")
+    for cmd in (["verify", str(bad)], ["diagram", str(bad)], ["generate", str(bad), "-o", str(tmp_path)],
+                ["evaluate", str(bad), "--trace", "x.csv"], ["compare-variants", str(bad), "--trace", "x.csv"]):
+        assert main(cmd) == 2, cmd
+        err = capsys.readouterr().err
+        assert f"{bad}:4:" in err and "Traceback" not in err
+
+
+def test_diagram_dot_to_file(tmp_path: Path) -> None:
+    out = tmp_path / "m.dot"
+    assert main(["diagram", str(DEFAULT_SPEC), "--format", "dot", "-o", str(out)]) == 0
+    assert out.read_text().startswith("digraph")
