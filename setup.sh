@@ -1,10 +1,11 @@
 #!/usr/bin/env bash
-# Installs what gaitspec needs on a fresh Debian machine: the compilers and provers its tests
-# and demo use (Debian packages), then the Python package itself with its test tools.
+# Installs what gaitspec needs on a fresh Debian machine: the compilers, provers and emulator
+# its tests and demo use (Debian packages; the Cortex-M4F cross compiler, newlib and QEMU for
+# tests/test_m4f.py), then the Python package itself with its test tools.
 set -euo pipefail
 cd "$(dirname "$0")"
 
-apt_packages=(clang frama-c-base valgrind graphviz)
+apt_packages=(clang frama-c-base valgrind graphviz gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm)
 missing=()
 for p in "${apt_packages[@]}"; do
     dpkg -s "$p" >/dev/null 2>&1 || missing+=("$p")
