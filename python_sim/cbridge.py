@@ -253,7 +253,7 @@ def build_c(spec: ir.Spec) -> CModel:
 # ---------------------------------------------------------------- running
 
 
-def _param_values(spec: ir.Spec, params: dict[str, Any] | None) -> tuple[list[str], list[int], list[float]]:
+def param_values(spec: ir.Spec, params: dict[str, Any] | None) -> tuple[list[str], list[int], list[float]]:
     """Checked (name, id, value) triples as the C setter takes them, with the model's errors."""
     by_name = {p.name: p for p in spec.params}
     names: list[str] = []
@@ -301,7 +301,7 @@ def trace_arrays(spec: ir.Spec, trace: Trace) -> tuple[np.ndarray, np.ndarray]:
 def run_c(spec: ir.Spec, trace: Trace, params: dict[str, Any] | None = None, model: CModel | None = None) -> RunResult:
     """Step the compiled C over the whole trace in one call; the same result as run_python."""
     m = model or build_c(spec)
-    names, ids, pvals = _param_values(spec, params)
+    names, ids, pvals = param_values(spec, params)
     real = np.float32 if spec.real == "float32" else np.float64
     ticks = trace.ticks
     values, ages = trace_arrays(spec, trace)

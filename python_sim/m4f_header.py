@@ -15,7 +15,7 @@ import numpy as np
 
 from gaitspec import ir
 
-from .cbridge import _param_values, trace_arrays
+from .cbridge import param_values, trace_arrays
 from .trace import Trace
 
 
@@ -36,7 +36,7 @@ def _rows(name: str, ctype: str, table: np.ndarray, digits: int) -> list[str]:
 
 def _set_params(spec: ir.Spec, params: dict[str, Any] | None) -> list[str]:
     n, P = spec.name, spec.name.upper()
-    names, _, values = _param_values(spec, params)
+    names, _, values = param_values(spec, params)
     lines = [f"static int fw_set_params({n}_params *p)", "{", f"    {n}_params_init(p);"]
     for k, (name, value) in enumerate(zip(names, values, strict=True)):
         if not math.isfinite(value):
