@@ -14,6 +14,7 @@ from gaitspec.specs import bundled
 
 from .evaluate import evaluate_result
 from .runner import run_python
+from .summary import summarize
 from .trace import RunResult, Trace
 from .tracefile import bundled_recording, load_trace
 from .variants import compare_variants
@@ -38,11 +39,6 @@ CASES = (
 )
 
 
-
-def _entries(seq: np.ndarray, state: int) -> int:
-    return int(np.count_nonzero((seq[1:] == state) & (seq[:-1] != state)))
-
-
 def _ref_strikes(trace: Trace, leg: str) -> int:
     c = trace.reference.get(f"contact_{leg}")
     if c is None:
@@ -58,14 +54,11 @@ def _accuracy(spec: ir.Spec, trace: Trace, result: RunResult) -> str:
 
 
 def case_row(spec: ir.Spec, name: str, trace: Trace, result: RunResult) -> str:
-    gait = result.states["gait"]
-    names = result.state_names["gait"]
-    share = {s: 100.0 * float(np.mean(gait == i)) for i, s in enumerate(names)}
-    leg_l = result.states["leg_l"]
-    leg_r = result.states["leg_r"]
-    stance = result.state_names["leg_l"].index("stance")
+    by = {m.name: m for m in summarize(result)[0]}
+    share = {s: 100.0 * f for s, f in by["gait"].share.items()}
+    strikes_l, strikes_r = by["leg_l"].entries["stance"], by["leg_r"].entries["stance"]
     tl, tr = result.outputs["tau_l"], result.outputs["tau_r"]
-    return (f"  {name:<24} {_entries(leg_l, stance):>3}/{_entries(leg_r, stance):<3} "
+    return (f"  {name:<24} {strikes_l:>3}/{strikes_r:<3} "
             f"{_ref_strikes(trace, 'l'):>3}/{_ref_strikes(trace, 'r'):<3} "
             f"{share['double_stance']:6.1f} {share['single_stance_l']:6.1f} {share['single_stance_r']:6.1f} "
             f"{share['fault'] + share['disabled']:5.1f}   {np.mean(tl):5.2f} {np.max(tl):5.2f}   {np.mean(tr):5.2f} {np.max(tr):5.2f}"
