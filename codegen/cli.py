@@ -50,11 +50,7 @@ def generate_files(spec_path: str, overrides: dict[str, str], c_dir: Path | None
         written.append(target)
     if c_dir is not None:
         c_dir.mkdir(parents=True, exist_ok=True)
-        try:
-            c_files = generate_c(spec, _cited(spec_path))
-        except ValueError as exc:  # a spec the C backend cannot name uniquely
-            raise SpecError(None, f"{spec_path}: {exc}") from None
-        for name, text in c_files.items():
+        for name, text in generate_c(spec, _cited(spec_path)).items():
             (c_dir / name).write_text(text, encoding="utf-8")
             written.append(c_dir / name)
     return written

@@ -14,6 +14,7 @@ import pytest
 from gaitspec import GENERATOR_FORMAT, ir
 from gaitspec.backends.c_model import generate_c, write_c
 from gaitspec.cli import main
+from gaitspec.errors import SpecError
 from gaitspec.frontend import load_spec
 from gaitspec.sim.cbridge import first_difference, run_c
 from gaitspec.sim.runner import run_python
@@ -216,13 +217,15 @@ machines:
 outputs:
   y: {expr: "x", range: [0, 1]}
 """
-    with pytest.raises(ValueError, match="CLASH_A_B_C"):
+    with pytest.raises(SpecError, match="CLASH_A_B_C"):
         generate_c(spec_from(text), "t.yaml")
     path = tmp_path / "clash.yaml"
     path.write_text(text)
     assert main(["generate", str(path), "-o", str(tmp_path)]) == 2
     err = capsys.readouterr().err
-    assert str(path) in err and "CLASH_A_B_C" in err and "Traceback" not in err
+    # located at the second of the two states (the text starts with a blank line)
+    assert err.startswith(f"{path}:9:30:") and "state a_b.c and state a.b_c both become the C name CLASH_A_B_C" in err
+    assert "Traceback" not in err
 
 
 @pytest.mark.skipif(shutil.which("valgrind") is None, reason="valgrind is not installed")

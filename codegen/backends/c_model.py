@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from .. import GENERATOR_FORMAT, ir
+from ..errors import Loc, SpecError
 from ..ir import Ty
 from ..units import fmt
 from .common import PI, SIN_COEFFS, lowpass_alpha, ms_to_ticks, real_repr, shape_members, signal_stateful
@@ -83,8 +84,8 @@ class _CEmitter:
             for t in m.transitions:
                 for node in ir.walk(t.guard):
                     if isinstance(node, ir.StateOut) and node.machine is m:
-                        raise ValueError(
-                            f"{self.cite(t.loc)}: a guard of machine '{m.name}' reads its own output key "
+                        raise SpecError(
+                            node.loc, f"a guard of machine '{m.name}' reads its own output key "
                             f"'{node.key}', which is only defined after the transition"
                         )
 
@@ -92,27 +93,27 @@ class _CEmitter:
         """Refuse specs whose names would make two C identifiers the same (`a`.`b_c` and `a_b`.`c`)."""
         seen: dict[str, str] = {}
 
-        def claim(ident: str, what: str) -> None:
+        def claim(ident: str, what: str, loc: Loc | None) -> None:
             if ident in seen and seen[ident] != what:
-                raise ValueError(f"spec {self.spec.name}: {what} and {seen[ident]} both become the C name {ident}: rename one")
+                raise SpecError(loc, f"{what} and {seen[ident]} both become the C name {ident}: rename one")
             seen[ident] = what
 
         for word in ("H", "GENERATOR_FORMAT", "SPEC_HASH", "SPEC_HASH32", "RATE_HZ", "N_INPUTS", "N_PARAMS",
                      "N_MACHINES", "N_OUTPUTS", "N_INVARIANTS", "CHECK_INVARIANTS", "OK", "EUNKNOWN", "ERANGE",
                      "PARAM_COUNT"):
-            claim(f"{self.P}_{word}", "a generated macro")
+            claim(f"{self.P}_{word}", "a generated macro", None)
         for p in self.spec.params:
-            claim(self.param_const(p), f"parameter {p.name}")
+            claim(self.param_const(p), f"parameter {p.name}", p.loc)
             for k, member in enumerate(p.members):
-                claim(self.member_const(p, k), f"enum member {p.name}.{member}")
+                claim(self.member_const(p, k), f"enum member {p.name}.{member}", p.loc)
         for m in self.spec.machines:
             for st in m.states:
-                claim(self.state_const(m, st.index), f"state {m.name}.{st.name}")
+                claim(self.state_const(m, st.index), f"state {m.name}.{st.name}", st.loc)
         fields: dict[str, str] = {}
         for i in self.spec.inputs:
             for f in (i.name, f"{i.name}_age_ms"):
                 if f in fields:
-                    raise ValueError(f"spec {self.spec.name}: input field {f} is both {fields[f]} and input {i.name}'s")
+                    raise SpecError(i.loc, f"input field {f} is both {fields[f]} and input {i.name}'s")
                 fields[f] = f"input {i.name}'s"
 
     def cite(self, loc: object) -> str:
