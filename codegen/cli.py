@@ -28,7 +28,10 @@ def _cited(path: str) -> str:
 
 
 def cmd_validate(args: argparse.Namespace) -> int:
+    from .backends.c_model import generate_c
+
     spec = _spec(args)
+    generate_c(spec, _cited(args.spec))  # the C backend's own refusals (C name clashes) count too
     n_tr = sum(len(m.transitions) for m in spec.machines)
     print(f"{args.spec}: ok: {spec.name}, {len(spec.inputs)} inputs, {len(spec.params)} parameters, "
           f"{len(spec.signals)} signals, {len(spec.machines)} machines ({n_tr} transitions), "

@@ -226,6 +226,8 @@ outputs:
     # located at the second of the two states (the text starts with a blank line)
     assert err.startswith(f"{path}:9:30:") and "state a_b.c and state a.b_c both become the C name CLASH_A_B_C" in err
     assert "Traceback" not in err
+    assert main(["validate", str(path)]) == 2  # validate refuses what generate would
+    assert "CLASH_A_B_C" in capsys.readouterr().err
 
 
 @pytest.mark.skipif(shutil.which("valgrind") is None, reason="valgrind is not installed")
