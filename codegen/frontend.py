@@ -473,7 +473,6 @@ class _Builder:
                     if key not in defaults:
                         raise SpecError(st.loc, f"state '{st.name}' gives no value for output key '{key}' and machine '{mach.name}' has no default for it under 'out'")
                     outs[key] = defaults[key]
-            units = {u for _, u in outs.values() if u is not None}
             for key, (e, u) in outs.items():
                 prior = keys.get(key)
                 if u is not None and prior is not None and prior != u:
@@ -481,7 +480,6 @@ class _Builder:
                 if u is not None:
                     keys[key] = u
             st.outs = {k: e for k, (e, _) in outs.items()}
-            del units
         mach.out_units = {k: (u if u is not None else DIMENSIONLESS) for k, u in keys.items()}
         self._transitions(mach, m)
 

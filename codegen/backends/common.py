@@ -70,26 +70,12 @@ def const_name(value: float) -> str:
     return "C_" + text
 
 
-def stateful_nodes(spec: ir.Spec) -> list[ir.Expr]:
-    """prev() and lowpass() nodes in the order their slots are first computed in a tick.
+def signal_stateful(spec: ir.Spec) -> dict[str, list[ir.Expr]]:
+    """For each signal, the prev() and lowpass() nodes whose slots are first computed just before it.
 
     Each slot is computed once per tick, at its first use in signal order, even when that use
     sits in an untaken branch of an `if`: stateful calls advance every tick.
     """
-    seen: set[tuple[str, int]] = set()
-    out: list[ir.Expr] = []
-    for sig in spec.signals:
-        for node in ir.walk(sig.expr):
-            if isinstance(node, (ir.Prev, ir.LowPass)):
-                key = ("prev" if isinstance(node, ir.Prev) else "lp", node.slot)
-                if key not in seen:
-                    seen.add(key)
-                    out.append(node)
-    return out
-
-
-def signal_stateful(spec: ir.Spec) -> dict[str, list[ir.Expr]]:
-    """For each signal, the stateful nodes that are first computed just before it."""
     plan: dict[str, list[ir.Expr]] = {s.name: [] for s in spec.signals}
     seen: set[tuple[str, int]] = set()
     for sig in spec.signals:
@@ -102,8 +88,9 @@ def signal_stateful(spec: ir.Spec) -> dict[str, list[ir.Expr]]:
     return plan
 
 
-def state_out_keys(m: ir.Machine) -> list[str]:
-    return list(m.out_units)
+def stateful_nodes(spec: ir.Spec) -> list[ir.Expr]:
+    """prev() and lowpass() nodes in the order their slots are first computed in a tick."""
+    return [node for nodes in signal_stateful(spec).values() for node in nodes]
 
 
 def shape_members(ramp: ir.Ramp) -> list[str]:

@@ -379,11 +379,10 @@ class _Emitter:
             w(f"    s.ramp_y[{j}] = v")
             w("else:")
             w(f"    x = R(s.ramp_k[{j}]) / R(s.ramp_n[{j}])")
-            shapes = [sh for sh in members]
-            if len(shapes) == 1:
-                w(f'    sh = _shape("{shapes[0]}", x)')
+            if len(members) == 1:
+                w(f'    sh = _shape("{members[0]}", x)')
             else:
-                w(f"    sh = _shape({tuple(shapes)!r}[{sel}], x)")
+                w(f"    sh = _shape({tuple(members)!r}[{sel}], x)")
             w(f"    s.ramp_y[{j}] = s.ramp_start[{j}] + (v - s.ramp_start[{j}]) * sh")
             w(f"v = s.ramp_y[{j}]")
         lo, hi, safe = self.const(o.lo), self.const(o.hi), self.const(o.safe)
