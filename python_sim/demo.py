@@ -77,11 +77,14 @@ def run_demo(out_dir: Path, backend_check: bool = True, report: bool = True,
     print(f"gaitspec demo: spec {spec.name} ({spec.rate_hz:g} Hz, {spec.real}) on the bundled recordings")
     print("EMG is not in these recordings: it is held at 0.6 of EMG_max (see spec/bindings), so tau_exo = 0.6 K_myo.")
     runs: list[tuple[Case, str, Trace, RunResult]] = []
+    traces: dict[str, Trace] = {}  # the insole records serve two frameworks and the report
     for case in CASES:
         print(f"\n{case.title}")
         print(HEADER)
         for rec in case.records:
-            trace = load_trace(spec, bundled_recording(rec))
+            if rec not in traces:
+                traces[rec] = load_trace(spec, bundled_recording(rec))
+            trace = traces[rec]
             result = run_python(spec, trace, {"framework": case.framework})
             runs.append((case, rec, trace, result))
             print(case_row(spec, rec.removesuffix(".csv"), trace, result))
@@ -91,8 +94,7 @@ def run_demo(out_dir: Path, backend_check: bool = True, report: bool = True,
     if backend_check:
         status = cross_check_c(spec, runs)
     if report:
-        trace = load_trace(spec, bundled_recording(REPORT_RECORD))
-        path = compare_variants(spec, trace, out_dir / "variants")
+        path = compare_variants(spec, traces[REPORT_RECORD], out_dir / "variants")
         table = path.read_text(encoding="utf-8").split("\n\nDefinitions")[0]
         print(f"\nTransition-smoothing variants on {REPORT_RECORD} (foot sensors):")
         print("\n".join(table.splitlines()[4:]))
