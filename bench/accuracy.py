@@ -18,7 +18,7 @@ import time
 from dataclasses import asdict
 
 from gaitspec.frontend import load_spec, parse_overrides
-from gaitspec.sim.accuracy import accuracy_rows, format_accuracy
+from gaitspec.sim.evaluation.accuracy import accuracy_rows, format_accuracy
 from gaitspec.specs import bundled
 
 

@@ -1,7 +1,7 @@
 """Step cost on a Cortex-M4F: QEMU `-icount shift=0` instructions per tick of the generated
 carry_assist step, beside its code size.
 
-The firmware (hw_runtime/cortex_m4f, built as gaitspec.sim.m4f builds it, -O2, no invariant
+The firmware (hw_runtime/cortex_m4f, built as gaitspec.sim.native.m4f builds it, -O2, no invariant
 monitor, no per-tick output) steps a whole bundled recording and reads SysTick, which under
 -icount shift=0 counts one per 40 instructions. Each figure is a difference of two runs so that
 fixed costs cancel: the loop with N ticks minus the loop with 0 ticks, divided by N, gives the
@@ -29,10 +29,10 @@ from typing import Any
 
 from gaitspec import ir
 from gaitspec.frontend import load_spec
-from gaitspec.sim import m4f
-from gaitspec.sim.cbridge import run_c
-from gaitspec.sim.trace import Trace
-from gaitspec.sim.tracefile import load_trace
+from gaitspec.sim.native import m4f
+from gaitspec.sim.native.cbridge import run_c
+from gaitspec.sim.traces.trace import Trace
+from gaitspec.sim.traces.tracefile import load_trace
 
 ROOT = Path(__file__).resolve().parent.parent
 EMPTY_FUNCTION_BYTES = 2  # one 16-bit Thumb instruction

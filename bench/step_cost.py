@@ -25,8 +25,8 @@ import numpy as np
 from gaitspec import ir
 from gaitspec.backends.c_model import write_c
 from gaitspec.frontend import load_spec
-from gaitspec.sim.cbridge import trace_arrays
-from gaitspec.sim.tracefile import load_trace
+from gaitspec.sim.native.cbridge import trace_arrays
+from gaitspec.sim.traces.tracefile import load_trace
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent

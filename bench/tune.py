@@ -24,9 +24,9 @@ from typing import Any
 import numpy as np
 
 from gaitspec.frontend import load_spec
-from gaitspec.sim.accuracy import SPLITS, accuracy_rows, format_accuracy
-from gaitspec.sim.evaluate import evaluate
-from gaitspec.sim.tracefile import bundled_recording, load_trace
+from gaitspec.sim.evaluation.accuracy import SPLITS, accuracy_rows, format_accuracy
+from gaitspec.sim.evaluation.evaluate import evaluate
+from gaitspec.sim.traces.tracefile import bundled_recording, load_trace
 from gaitspec.specs import bundled
 
 GRIDS: dict[str, dict[str, list[Any]]] = {

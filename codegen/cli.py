@@ -70,18 +70,18 @@ def cmd_generate(args: argparse.Namespace) -> int:
 
 def _run(spec, trace, params, backend: str):  # type: ignore[no-untyped-def]
     if backend == "c":
-        from gaitspec.sim.cbridge import run_c
+        from gaitspec.sim.native.cbridge import run_c
 
         return run_c(spec, trace, params)
-    from gaitspec.sim.runner import run_python
+    from gaitspec.sim.traces.runner import run_python
 
     return run_python(spec, trace, params)
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:
-    from gaitspec.sim.results import write_result
-    from gaitspec.sim.summary import format_summary
-    from gaitspec.sim.tracefile import load_trace
+    from gaitspec.sim.evaluation.summary import format_summary
+    from gaitspec.sim.traces.results import write_result
+    from gaitspec.sim.traces.tracefile import load_trace
 
     spec = _spec(args)
     trace = load_trace(spec, args.trace, args.binding)
@@ -100,8 +100,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
 def cmd_evaluate(args: argparse.Namespace) -> int:
     import json
 
-    from gaitspec.sim.evaluate import evaluate_result, format_evaluation
-    from gaitspec.sim.tracefile import load_trace
+    from gaitspec.sim.evaluation.evaluate import evaluate_result, format_evaluation
+    from gaitspec.sim.traces.tracefile import load_trace
 
     spec = _spec(args)
     trace = load_trace(spec, args.trace, args.binding)
@@ -111,8 +111,8 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
 
 
 def cmd_compare_variants(args: argparse.Namespace) -> int:
-    from gaitspec.sim.tracefile import load_trace
-    from gaitspec.sim.variants import compare_variants
+    from gaitspec.sim.traces.tracefile import load_trace
+    from gaitspec.sim.variants.study import compare_variants
 
     spec = _spec(args)
     trace = load_trace(spec, args.trace, args.binding)

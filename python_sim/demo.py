@@ -10,14 +10,13 @@ import numpy as np
 
 from gaitspec import ir
 from gaitspec.frontend import load_spec
+from gaitspec.sim.evaluation.evaluate import evaluate_result
+from gaitspec.sim.evaluation.summary import summarize
+from gaitspec.sim.traces.runner import run_python
+from gaitspec.sim.traces.trace import RunResult, Trace
+from gaitspec.sim.traces.tracefile import bundled_recording, load_trace
+from gaitspec.sim.variants.study import compare_variants
 from gaitspec.specs import bundled
-
-from .evaluate import evaluate_result
-from .runner import run_python
-from .summary import summarize
-from .trace import RunResult, Trace
-from .tracefile import bundled_recording, load_trace
-from .variants import compare_variants
 
 REPORT_RECORD = "gaitpdb_GaCo02_01.csv"
 
@@ -105,7 +104,7 @@ def run_demo(out_dir: Path, backend_check: bool = True, report: bool = True,
 
 def cross_check_c(spec: ir.Spec, runs: list[tuple[Case, str, Trace, RunResult]]) -> int:
     """Generate and compile the C, run it on the same traces, compare tick for tick."""
-    from .cbridge import build_c, first_difference, run_c
+    from gaitspec.sim.native.cbridge import build_c, first_difference, run_c
 
     model = build_c(spec)
     ticks = 0

@@ -27,8 +27,7 @@ from typing import Literal
 import numpy as np
 
 from gaitspec import ir
-
-from .trace import NEVER_MS, Trace, empty_inputs
+from gaitspec.sim.traces.trace import NEVER_MS, Trace, empty_inputs
 
 G = 9.81
 
@@ -432,6 +431,6 @@ def synthetic_trace(spec: ir.Spec, params: GaitParams | None = None, rate_hz: fl
 
 def write_csv(spec: ir.Spec, trace: Trace, path: str | Path) -> None:
     """Write a trace in the native CSV schema (docs/traces.md), ages and reference included."""
-    from .tracefile import write_trace
+    from gaitspec.sim.traces.tracefile import write_trace
 
     write_trace(spec, trace, path)

@@ -12,8 +12,8 @@ from hypothesis import HealthCheck, settings
 
 from gaitspec import ir
 from gaitspec.frontend import parse_spec
-from gaitspec.sim.runner import run_python
-from gaitspec.sim.trace import RunResult, make_trace
+from gaitspec.sim.traces.runner import run_python
+from gaitspec.sim.traces.trace import RunResult, make_trace
 
 ROOT = Path(__file__).resolve().parent.parent
 DEFAULT_SPEC = ROOT / "spec" / "carry_assist.yaml"

@@ -8,7 +8,7 @@ import numpy as np
 from hypothesis import strategies as st
 
 from gaitspec import ir
-from gaitspec.sim.trace import NEVER_MS, Trace, empty_inputs
+from gaitspec.sim.traces.trace import NEVER_MS, Trace, empty_inputs
 
 
 @st.composite

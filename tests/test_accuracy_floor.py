@@ -10,7 +10,7 @@ from __future__ import annotations
 import pytest
 
 from gaitspec import ir
-from gaitspec.sim.accuracy import accuracy_rows
+from gaitspec.sim.evaluation.accuracy import accuracy_rows
 
 FLOORS = {  # framework -> (min F1, min recall, max MAE ms)
     "foot_sensors": (0.995, 0.995, 3.0),

@@ -16,9 +16,9 @@ from gaitspec.backends.c_model import generate_c, write_c
 from gaitspec.cli import main
 from gaitspec.errors import SpecError
 from gaitspec.frontend import load_spec
-from gaitspec.sim.cbridge import first_difference, run_c
-from gaitspec.sim.runner import run_python
-from gaitspec.sim.tracefile import load_trace
+from gaitspec.sim.native.cbridge import first_difference, run_c
+from gaitspec.sim.traces.runner import run_python
+from gaitspec.sim.traces.tracefile import load_trace
 
 from .conftest import DEFAULT_SPEC, ROOT, spec_from
 

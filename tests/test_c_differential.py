@@ -28,9 +28,9 @@ from hypothesis import strategies as st
 from gaitspec import ir
 from gaitspec.backends.c_model import write_c
 from gaitspec.frontend import load_spec, parse_spec
-from gaitspec.sim.cbridge import CModel, build_c, build_many, first_difference, run_c
-from gaitspec.sim.runner import run_python
-from gaitspec.sim.trace import Trace
+from gaitspec.sim.native.cbridge import CModel, build_c, build_many, first_difference, run_c
+from gaitspec.sim.traces.runner import run_python
+from gaitspec.sim.traces.trace import Trace
 
 from .c_diff_strategies import params_for, spec_texts, trace_csv, traces_for
 from .conftest import DEFAULT_SPEC

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from gaitspec import ir
-from gaitspec.sim.runner import run_python
-from gaitspec.sim.trace import RunResult, make_trace
+from gaitspec.sim.traces.runner import run_python
+from gaitspec.sim.traces.trace import RunResult, make_trace
 
 LOADED, EMPTY = 100.0, 0.0  # per sensor: a cluster of four then carries 400 N or nothing
 

@@ -9,8 +9,15 @@ import pytest
 
 from gaitspec import ir
 from gaitspec.errors import UsageError
-from gaitspec.sim.evaluate import error_stats, evaluate, format_evaluation, match_events, pool_blocks, score_events
-from gaitspec.sim.trace import Trace, make_trace
+from gaitspec.sim.evaluation.evaluate import (
+    error_stats,
+    evaluate,
+    format_evaluation,
+    match_events,
+    pool_blocks,
+    score_events,
+)
+from gaitspec.sim.traces.trace import Trace, make_trace
 
 # Explicit thresholds, so the worked answers do not move with the spec's defaults.
 FS = {"framework": "foot_sensors", "fsr_on": 60.0, "fsr_off": 30.0, "debounce_ms": 80.0}

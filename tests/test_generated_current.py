@@ -8,8 +8,8 @@ import numpy as np
 
 from gaitspec.backends.python_model import generate_python
 from gaitspec.frontend import load_spec
-from gaitspec.sim.runner import load_model_file, run_python
-from gaitspec.sim.tracefile import load_trace
+from gaitspec.sim.traces.runner import load_model_file, run_python
+from gaitspec.sim.traces.tracefile import load_trace
 
 from .conftest import DEFAULT_SPEC, ROOT
 

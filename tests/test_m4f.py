@@ -18,11 +18,11 @@ import numpy as np
 import pytest
 
 from gaitspec import ir
-from gaitspec.sim import m4f
-from gaitspec.sim.cbridge import first_difference, run_c
-from gaitspec.sim.runner import run_python
-from gaitspec.sim.trace import NEVER_MS, Trace
-from gaitspec.sim.tracefile import bundled_recording, load_trace
+from gaitspec.sim.native import m4f
+from gaitspec.sim.native.cbridge import first_difference, run_c
+from gaitspec.sim.traces.runner import run_python
+from gaitspec.sim.traces.trace import NEVER_MS, Trace
+from gaitspec.sim.traces.tracefile import bundled_recording, load_trace
 
 TICKS = 400
 START = 500  # into the recording: walking, past the first steps

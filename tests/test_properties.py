@@ -9,10 +9,10 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from gaitspec import ir
-from gaitspec.backends.common import ms_to_ticks
 from gaitspec.frontend import load_spec
-from gaitspec.sim.runner import run_python
-from gaitspec.sim.trace import Trace
+from gaitspec.semantics import ms_to_ticks
+from gaitspec.sim.traces.runner import run_python
+from gaitspec.sim.traces.trace import Trace
 
 from .conftest import DEFAULT_SPEC
 from .strategies import params_for, traces_for

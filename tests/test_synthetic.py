@@ -8,8 +8,7 @@ import numpy as np
 import pytest
 
 from gaitspec import ir
-from gaitspec.sim import gaitstats as gs
-from gaitspec.sim.runner import run_python
+from gaitspec.sim.evaluation import gaitstats as gs
 from gaitspec.sim.synthetic import (
     Enable,
     GaitParams,
@@ -22,8 +21,9 @@ from gaitspec.sim.synthetic import (
     synthetic_trace,
     write_csv,
 )
-from gaitspec.sim.trace import NEVER_MS
-from gaitspec.sim.tracefile import bundled_recording, load_trace
+from gaitspec.sim.traces.runner import run_python
+from gaitspec.sim.traces.trace import NEVER_MS
+from gaitspec.sim.traces.tracefile import bundled_recording, load_trace
 
 GAITPDB = ("gaitpdb_GaCo01_01.csv", "gaitpdb_GaCo02_01.csv", "gaitpdb_GaCo03_01.csv")
 GAITPRINT = ("gaitprint_healthy_young.csv", "gaitprint_healthy_middle.csv")

@@ -10,8 +10,8 @@ import pytest
 from gaitspec import ir
 from gaitspec.cli import main
 from gaitspec.errors import UsageError
-from gaitspec.sim.trace import NEVER_MS
-from gaitspec.sim.tracefile import load_trace, write_trace
+from gaitspec.sim.traces.trace import NEVER_MS
+from gaitspec.sim.traces.tracefile import load_trace, write_trace
 
 from .conftest import ROOT
 

@@ -12,10 +12,10 @@ import numpy as np
 import pytest
 
 from gaitspec import ir
-from gaitspec.sim import variants as V
 from gaitspec.sim.progress import Progress
-from gaitspec.sim.trace import Trace
-from gaitspec.sim.tracefile import bundled_recording, load_trace
+from gaitspec.sim.traces.trace import Trace
+from gaitspec.sim.traces.tracefile import bundled_recording, load_trace
+from gaitspec.sim.variants import study as V
 
 # Peak slope and peak second derivative of each ramp shape on [0, 1] (s', s'' maxima), the
 # analytic values the CasADi bound must reproduce; used when the verifier is not installed.

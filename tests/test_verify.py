@@ -34,7 +34,7 @@ DEFECTS = SPECS / "defects"
 
 def _have_c() -> bool:
     try:
-        import gaitspec.sim.cbridge  # noqa: F401
+        import gaitspec.sim.native.cbridge  # noqa: F401
     except ImportError:
         return False
     return shutil.which("cc") is not None or shutil.which("gcc") is not None

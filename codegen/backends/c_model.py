@@ -21,8 +21,8 @@ from pathlib import Path
 from .. import GENERATOR_FORMAT, ir
 from ..errors import Loc, SpecError
 from ..ir import Ty
+from ..semantics import PI, SIN_COEFFS, lowpass_alpha, ms_to_ticks, real_repr, shape_members, signal_stateful
 from ..units import fmt
-from .common import PI, SIN_COEFFS, lowpass_alpha, ms_to_ticks, real_repr, shape_members, signal_stateful
 
 _CMP = {"<", "<=", ">", ">=", "==", "!="}
 _ARITH = {"+", "-", "*", "/"}

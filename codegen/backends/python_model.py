@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from .. import GENERATOR_FORMAT, ir
 from ..ir import Ty
-from .common import (
+from ..semantics import (
     PI,
     SIN_COEFFS,
     const_name,

@@ -20,8 +20,8 @@ from typing import Any
 import numpy as np
 
 from .. import ir
-from ..backends.common import lowpass_alpha, ms_to_ticks, round_real
 from ..ir import Ty
+from ..semantics import lowpass_alpha, ms_to_ticks, round_real
 from .encode import System
 
 ParamValue = float | str | bool
@@ -229,8 +229,8 @@ def _find_f32(p: ir.Param, real: str, pred: Any) -> float | None:
 
 def replay_python(w: Witness) -> Any:
     """Run the reference model over the witness (a `gaitspec.sim.trace.RunResult`)."""
-    from gaitspec.sim.runner import run_python
-    from gaitspec.sim.trace import make_trace
+    from gaitspec.sim.traces.runner import run_python
+    from gaitspec.sim.traces.trace import make_trace
 
     trace = make_trace(w.spec, w.trace_columns())
     return run_python(w.spec, trace, dict(w.params))

@@ -21,8 +21,8 @@ from typing import Any
 import z3
 
 from .. import ir
-from ..backends.common import PI, SIN_COEFFS, lowpass_alpha, ms_to_ticks, shape_members, stateful_nodes
 from ..ir import Ty
+from ..semantics import PI, SIN_COEFFS, lowpass_alpha, ms_to_ticks, shape_members, stateful_nodes
 from .arith import Arith, Term, counter_const, counter_inc_sat, round_to
 
 Key = tuple[Any, ...]

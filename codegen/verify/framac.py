@@ -26,8 +26,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from .. import ir
-from ..backends.common import round_real
 from ..ir import Ty
+from ..semantics import round_real
 
 MODES = ("ranged", "any")
 

@@ -19,7 +19,7 @@ from typing import Any
 
 import casadi as ca
 
-from ..backends.common import PI, SIN_COEFFS
+from ..semantics import PI, SIN_COEFFS
 
 KNOWN_RATE = {"linear": 1.0, "smoothstep": 1.5, "minjerk": 15.0 / 8.0, "cosine": math.pi / 2}
 KNOWN_SECOND = {"linear": math.inf, "smoothstep": 6.0, "minjerk": 10.0 / math.sqrt(3.0), "cosine": math.pi ** 2 / 2}

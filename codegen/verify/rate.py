@@ -21,7 +21,7 @@ from typing import Any
 import z3
 
 from .. import ir
-from ..backends.common import ms_to_ticks, round_real, shape_members
+from ..semantics import ms_to_ticks, round_real, shape_members
 from .arith import make_arith
 from .cex import Witness, extract
 from .encode import Frame

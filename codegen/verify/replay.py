@@ -18,11 +18,11 @@ from .report import PropertyResult
 
 def load(w: Witness, csv_path: Path | None) -> Any:
     """The witness as a Trace, read back from its CSV by the simulator when there is one."""
-    from gaitspec.sim.trace import make_trace
+    from gaitspec.sim.traces.trace import make_trace
 
     if csv_path is not None:
         try:
-            from gaitspec.sim.tracefile import load_trace
+            from gaitspec.sim.traces.tracefile import load_trace
         except ImportError:  # the reader is another module's job; fall back to the columns
             return make_trace(w.spec, w.trace_columns())
         return load_trace(w.spec, csv_path)
@@ -31,13 +31,13 @@ def load(w: Witness, csv_path: Path | None) -> Any:
 
 def run(w: Witness, csv_path: Path | None, spec: ir.Spec | None = None, use_c: bool = False) -> dict[str, Any]:
     """{'python': RunResult, 'c': RunResult} (C only when asked for and buildable)."""
-    from gaitspec.sim.runner import run_python
+    from gaitspec.sim.traces.runner import run_python
 
     sp = spec or w.spec
     trace = load(w, csv_path)
     out = {"python": run_python(sp, trace, dict(w.params))}
     if use_c:
-        from gaitspec.sim.cbridge import run_c
+        from gaitspec.sim.native.cbridge import run_c
 
         out["c"] = run_c(sp, trace, dict(w.params))
     return out
@@ -46,7 +46,7 @@ def run(w: Witness, csv_path: Path | None, spec: ir.Spec | None = None, use_c: b
 def run_c_or_reason(w: Witness, csv_path: Path) -> tuple[Any, str]:
     """The generated C's run, or why it could not be built or run."""
     try:
-        from gaitspec.sim.cbridge import run_c
+        from gaitspec.sim.native.cbridge import run_c
 
         return run_c(w.spec, load(w, csv_path), dict(w.params)), ""
     except Exception as exc:  # no compiler, no cffi: the Python verdict stands, the gap is said

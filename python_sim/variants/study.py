@@ -28,12 +28,11 @@ import numpy as np
 
 from gaitspec import ir
 from gaitspec.errors import UsageError
-
-from .evaluate import SETTLE_MS
-from .gaitstats import contact_mask, edges
-from .progress import Progress
-from .runner import run_python
-from .trace import RunResult, Trace
+from gaitspec.sim.evaluation.evaluate import SETTLE_MS
+from gaitspec.sim.evaluation.gaitstats import contact_mask, edges
+from gaitspec.sim.progress import Progress
+from gaitspec.sim.traces.runner import run_python
+from gaitspec.sim.traces.trace import RunResult, Trace
 
 RAMP_SHAPES = ("linear", "smoothstep", "minjerk", "cosine")
 DURATIONS_MS = (50.0, 100.0, 200.0)
@@ -345,7 +344,7 @@ def format_variant_table(rows: Sequence[VariantRow]) -> str:
 def compare_variants(spec: ir.Spec, trace: Trace, out_dir: str | Path, params: dict[str, Any] | None = None, *,
                      variants: Sequence[Variant] | None = None, progress: bool | None = None) -> Path:
     """Run the variants, write the table, plots and report.md into `out_dir`; returns report.md."""
-    from .variant_report import write_report
+    from gaitspec.sim.variants.report import write_report
 
     vs = tuple(variants or default_variants())
     runs = run_variants(spec, trace, vs, params, progress)

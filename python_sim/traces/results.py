@@ -5,7 +5,7 @@ from __future__ import annotations
 import csv
 from pathlib import Path
 
-from .trace import RunResult, Trace
+from gaitspec.sim.traces.trace import RunResult, Trace
 
 
 def write_result(trace: Trace, result: RunResult, path: str | Path) -> None:

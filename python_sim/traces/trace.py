@@ -1,7 +1,7 @@
 """Traces: per-tick input values and ages at the spec's rate, plus reference columns.
 
 A trace is what a runner (the Python model or the compiled C) consumes. It is built from a CSV
-recording by `gaitspec.sim.tracefile`, or made by the synthetic gait generator.
+recording by `gaitspec.sim.traces.tracefile`, or made by the synthetic gait generator.
 """
 
 from __future__ import annotations

@@ -1,4 +1,5 @@
-"""What every backend shares: derived parameters, constant naming, the stateful-node plan.
+"""The semantics every backend and the verifier share: tick rounding, low-pass coefficients, float
+rounding, ramp-shape polynomials, constant naming, the stateful-node plan.
 
 The arithmetic here is the single definition of how a duration in ms becomes a tick count and
 how a time constant becomes a low-pass coefficient; the generated C mirrors it operation for
@@ -10,7 +11,7 @@ from __future__ import annotations
 import math
 import struct
 
-from .. import ir
+from . import ir
 
 
 def ms_to_ticks(ms: float, rate_hz: float) -> int:

@@ -32,8 +32,7 @@ import numpy as np
 
 from gaitspec import GENERATOR_FORMAT, ir
 from gaitspec.backends.c_model import generate_c
-
-from .trace import RunResult, Trace
+from gaitspec.sim.traces.trace import RunResult, Trace
 
 # Flags for the generated code and the driver (the cffi wrapper gets the optimisation and FP
 # flags but the compiler's default C dialect, which Python.h may need).

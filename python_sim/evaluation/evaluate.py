@@ -24,10 +24,9 @@ import numpy as np
 
 from gaitspec import ir
 from gaitspec.errors import UsageError
-
-from .gaitstats import edges
-from .runner import run_python
-from .trace import RunResult, Trace
+from gaitspec.sim.evaluation.gaitstats import edges
+from gaitspec.sim.traces.runner import run_python
+from gaitspec.sim.traces.trace import RunResult, Trace
 
 WINDOW_MS = 150.0
 SETTLE_MS = 1000.0

@@ -11,9 +11,9 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # the backend is chosen before pyplot loads
 import numpy as np
 
-from .gaitstats import contact_mask, edges
-from .trace import RunResult, Trace
-from .variants import VariantRow
+from gaitspec.sim.evaluation.gaitstats import contact_mask, edges
+from gaitspec.sim.traces.trace import RunResult, Trace
+from gaitspec.sim.variants.study import VariantRow
 
 LEFT, RIGHT = "tab:blue", "tab:red"
 DPI = 110

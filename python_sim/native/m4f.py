@@ -2,7 +2,7 @@
 with the x86 build bit for bit.
 
 `build_firmware` writes the spec's C (`write_c`), a header holding a trace as const arrays with
-the glue to the spec's types (`fw_trace.h`, from gaitspec.sim.m4f_header), and links them with the bare-metal runner in
+the glue to the spec's types (`fw_trace.h`, from gaitspec.sim.native.m4f_header), and links them with the bare-metal runner in
 hw_runtime/cortex_m4f (startup, semihosting, main) using arm-none-eabi-gcc. `run_qemu` runs the
 ELF; `parse_dump` turns its output into a RunResult; `compare_with_x86` runs the same trace
 through `cbridge.run_c` and returns the first difference (NaN canonicalised), or None.
@@ -24,12 +24,11 @@ import numpy as np
 
 from gaitspec import ir
 from gaitspec.backends.c_model import write_c
+from gaitspec.sim.native.cbridge import first_difference, run_c
+from gaitspec.sim.native.m4f_header import trace_header
+from gaitspec.sim.traces.trace import RunResult, Trace
 
-from .cbridge import first_difference, run_c
-from .m4f_header import trace_header
-from .trace import RunResult, Trace
-
-RUNTIME = Path(__file__).resolve().parent.parent / "hw_runtime"
+RUNTIME = Path(__file__).resolve().parents[2] / "hw_runtime"
 FIRMWARE_SRC = RUNTIME / "cortex_m4f"
 TARGET_FLAGS = ("-mcpu=cortex-m4", "-mthumb", "-mfloat-abi=hard", "-mfpu=fpv4-sp-d16")
 # The bit-exact numerics need -std=c99 -ffp-contract=off (GNU mode fuses into FMA on the M4F

@@ -11,9 +11,8 @@ from dataclasses import dataclass
 from typing import Any
 
 from gaitspec import ir
-
-from .evaluate import EVENTS, evaluate, pool_blocks
-from .tracefile import bundled_recording, load_trace
+from gaitspec.sim.evaluation.evaluate import EVENTS, evaluate, pool_blocks
+from gaitspec.sim.traces.tracefile import bundled_recording, load_trace
 
 # Published anchors the issue asks us to beat.
 ANCHORS = (

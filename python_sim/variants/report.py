@@ -10,12 +10,19 @@ from typing import Any
 import numpy as np
 
 from gaitspec import ir
-
-from .evaluate import SETTLE_MS, framework_of
-from .gaitstats import contact_mask
-from .trace import RunResult, Trace
-from .variant_plots import plot_fig1, plot_overlay, plot_tradeoff, two_strides
-from .variants import PAPER, RunKey, Variant, VariantRow, _load_peak_rates, format_variant_table, rows_as_dicts
+from gaitspec.sim.evaluation.evaluate import SETTLE_MS, framework_of
+from gaitspec.sim.evaluation.gaitstats import contact_mask
+from gaitspec.sim.traces.trace import RunResult, Trace
+from gaitspec.sim.variants.plots import plot_fig1, plot_overlay, plot_tradeoff, two_strides
+from gaitspec.sim.variants.study import (
+    PAPER,
+    RunKey,
+    Variant,
+    VariantRow,
+    _load_peak_rates,
+    format_variant_table,
+    rows_as_dicts,
+)
 
 DEFINITIONS = f"""\
 Definitions (docs/evaluation.md has the details). All metrics start {SETTLE_MS:g} ms into the trace.

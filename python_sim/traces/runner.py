@@ -12,8 +12,7 @@ import numpy as np
 
 from gaitspec import GENERATOR_FORMAT, ir
 from gaitspec.backends.python_model import generate_python
-
-from .trace import RunResult, Trace
+from gaitspec.sim.traces.trace import RunResult, Trace
 
 _CACHE: dict[str, types.ModuleType] = {}
 

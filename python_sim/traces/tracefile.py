@@ -27,9 +27,8 @@ import numpy as np
 
 from gaitspec import ir
 from gaitspec.errors import Loc, SpecError, UsageError
+from gaitspec.sim.traces.trace import NEVER_MS, Trace, empty_inputs
 from gaitspec.yamlsrc import Map, Scalar, Seq, load_yaml
-
-from .trace import NEVER_MS, Trace, empty_inputs
 
 REFERENCE_COLUMNS = ("contact_l", "contact_r")
 

@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .trace import RunResult
+from gaitspec.sim.traces.trace import RunResult
 
 
 @dataclass

@@ -1,0 +1,1 @@
+"""Evaluation against reference contact: event matching, accuracy tables, gait statistics, run summaries."""

@@ -1,0 +1,1 @@
+"""Native targets: the compiled C step through cffi, and the Cortex-M4F build under QEMU."""
