@@ -9,7 +9,7 @@ import pytest
 
 from gaitspec import ir
 from gaitspec.cli import main
-from gaitspec.errors import UsageError
+from gaitspec.errors import SpecError, UsageError
 from gaitspec.sim.traces.trace import NEVER_MS
 from gaitspec.sim.traces.tracefile import load_trace, write_trace
 
@@ -69,7 +69,7 @@ def test_written_trace_replays_exactly(tmp_path: Path, default_spec: ir.Spec) ->
 @pytest.mark.parametrize(("text", "fragment"), [
     ("time_s,emg\n0,0.5\n0.01,abc\n", "t.csv:3: column 'emg': 'abc' is not a number"),
     ("time_s,emg\n0,0.5\n0.01\n", "t.csv:3: 1 cells, but the header has 2"),
-    ("time_s,emg\n0.01,0.5\n0.0,0.5\n", "t.csv:3: time must increase"),
+    ("time_s,emg\n0.01,0.5\n0.0,0.5\n", "t.csv:3: time goes back from 0.01 s to 0 s"),
     ("emg\n0.5\n", "no time column 'time_s'"),
     ("", "the trace is empty"),
 ])
@@ -90,3 +90,78 @@ def test_bad_binding_file_is_located(tmp_path: Path, capsys: pytest.CaptureFixtu
     csv = _write(tmp_path / "t.csv", "time_s,x\n0,0.5\n")
     assert main(["simulate", str(ROOT / "spec" / "carry_assist.yaml"), "--trace", str(csv), "--binding", str(b)]) == 2
     assert f"{b}:3:9: input 'emg': bad or unknown key 'colum'" in capsys.readouterr().err
+
+
+def _gaitpdb_with_clock_artefact(tmp_path: Path, step_back: bool = False) -> Path:
+    """The bundled gaitpdb excerpt with the full record's clock artefact: a rounded 0.01 s clock
+    that repeats a stamp and then steps 20 ms (or, with `step_back`, runs a row behind)."""
+    lines = (DATA / "gaitpdb_GaCo01_01.csv").read_text().splitlines()
+    out = [lines[0]]
+    for i, line in enumerate(lines[1:]):
+        t = i / 100
+        if 1000 < i <= 1020:
+            t -= 0.01  # a repeated stamp at row 1001, 20 ms later a 20 ms step back in line
+        if step_back and i == 3000:
+            t -= 0.03
+        out.append(f"{t:.2f}," + line.split(",", 1)[1])
+    path = tmp_path / "gaitpdb_full.csv"
+    path.write_text("\n".join(out) + "\n")
+    return path
+
+
+def test_declared_rate_times_rows_by_index(tmp_path: Path, default_spec: ir.Spec,
+                                           capsys: pytest.CaptureFixture[str]) -> None:
+    t = load_trace(default_spec, _gaitpdb_with_clock_artefact(tmp_path))
+    assert t.ticks == 6000 and t.time_s[1001] == pytest.approx(10.01)
+    rows = (DATA / "gaitpdb_GaCo01_01.csv").read_text().splitlines()
+    # tick k takes data row k (line k + 2), the repeated stamp notwithstanding
+    for k in (1000, 1001, 1002, 1020, 1021):
+        assert t.values["fsr_l"][k][0] == float(rows[k + 1].split(",")[1])
+    assert set(t.ages_ms["fsr_l"]) == {0}
+    assert capsys.readouterr().err == ""
+
+
+def test_declared_rate_refuses_a_clock_more_than_one_sample_off(tmp_path: Path, default_spec: ir.Spec) -> None:
+    path = _gaitpdb_with_clock_artefact(tmp_path, step_back=True)
+    with pytest.raises(UsageError) as exc:
+        load_trace(default_spec, path)
+    assert str(exc.value) == (f"{path}:3002: column 'time_s' reads 29.97 s, but data row 3001 of a 100 Hz "
+                              "recording is at 30 s: more than one sample apart "
+                              "(binding physionet_gaitpdb declares rate_hz: 100)")
+
+
+def test_equal_time_stamps_later_row_wins_with_a_warning(tmp_path: Path, default_spec: ir.Spec,
+                                                         capsys: pytest.CaptureFixture[str]) -> None:
+    csv = _write(tmp_path / "t.csv", "time_s,emg\n0.00,0.1\n0.01,0.2\n0.01,0.3\n0.02,0.4\n0.02,0.5\n0.03,0.6\n")
+    t = load_trace(default_spec, csv)
+    assert list(t.values["emg"]) == [0.1, 0.3, 0.5, 0.6]
+    assert capsys.readouterr().err == (
+        f"{csv}:4: warning: 2 rows repeat the time stamp of the row before (the later row wins); declare "
+        "the recording's rate in a binding (time: {column: time_s, rate_hz: RATE}) to time rows by index\n")
+
+
+def test_decreasing_time_names_the_row_that_goes_back(tmp_path: Path, default_spec: ir.Spec) -> None:
+    csv = _write(tmp_path / "t.csv", "time_s,emg\n0.00,0.1\n0.01,0.2\n0.01,0.3\n0.005,0.4\n")
+    with pytest.raises(UsageError) as exc:
+        load_trace(default_spec, csv)
+    assert str(exc.value) == f"{csv}:5: time goes back from 0.01 s to 0.005 s"
+
+
+@pytest.mark.parametrize(("time", "message"), [
+    ("{column: time_s, rate_hz: fast}", "2:33: time: rate_hz must be a positive number of samples per second, not 'fast'"),
+    ("{column: time_s, rate_hz: -100}", "2:33: time: rate_hz must be a positive number of samples per second, not -100"),
+    ("{column: time_s, rate: 100}", "2:24: unknown key 'rate' in time (expected column, rate_hz)"),
+    ("[time_s]", "2:7: 'time' must be a column name or {column: NAME, rate_hz: RATE}"),
+])
+def test_bad_time_in_binding_is_located(tmp_path: Path, default_spec: ir.Spec, time: str, message: str) -> None:
+    b = _write(tmp_path / "b.yaml", f"binding: 1\ntime: {time}\ninputs:\n  emg: {{column: x}}\n")
+    csv = _write(tmp_path / "t.csv", "time_s,x\n0,0.5\n")
+    with pytest.raises(SpecError) as exc:
+        load_trace(default_spec, csv, b)
+    assert str(exc.value) == f"{b}:{message}"
+
+
+def test_plain_time_column_in_binding_still_accepted(tmp_path: Path, default_spec: ir.Spec) -> None:
+    b = _write(tmp_path / "b.yaml", "binding: 1\ntime: clock\ninputs:\n  emg: {column: x}\n")
+    csv = _write(tmp_path / "t.csv", "clock,x\n0,0.5\n0.01,0.25\n")
+    assert list(load_trace(default_spec, csv, b).values["emg"]) == [0.5, 0.25]

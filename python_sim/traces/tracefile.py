@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import csv
 import math
+import sys
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -50,6 +51,7 @@ class Binding:
     inputs: dict[str, Source]
     reference: dict[str, str]
     file: str = ""
+    rate_hz: float | None = None  # the recording's nominal rate: rows are timed by index
 
 
 # ---------------------------------------------------------------- bindings
@@ -82,8 +84,7 @@ def load_binding(path: str | Path) -> Binding:
     if not isinstance(ver, Scalar) or ver.value != 1:
         raise SpecError(ver.loc if ver else root.loc, "a binding starts with 'binding: 1'")
     match = _names(root.get("match"), root.loc, "match")
-    time_node = root.get("time")
-    time_col = str(time_node.value) if isinstance(time_node, Scalar) else "time_s"
+    time_col, rate_hz = _time(root.get("time"))
     inputs: dict[str, Source] = {}
     inode = root.get("inputs")
     if not isinstance(inode, Map):
@@ -93,7 +94,38 @@ def load_binding(path: str | Path) -> Binding:
     reference: dict[str, str] = {}
     if isinstance(rnode := root.get("reference"), Map):
         reference = {n: str(v.value) for n, (_, v) in rnode.entries.items() if isinstance(v, Scalar)}
-    return Binding(Path(file).stem, match, time_col, inputs, reference, file)
+    return Binding(Path(file).stem, match, time_col, inputs, reference, file, rate_hz)
+
+
+def _time(node: object) -> tuple[str, float | None]:
+    """`time: COLUMN` or `time: {column: COLUMN, rate_hz: RATE}`."""
+    if node is None:
+        return "time_s", None
+    if isinstance(node, Scalar) and isinstance(node.value, str):
+        return node.value, None
+    if not isinstance(node, Map):
+        raise SpecError(getattr(node, "loc", None), "'time' must be a column name or {column: NAME, rate_hz: RATE}")
+    column, rate = "time_s", None
+    for key, (k, v) in node.entries.items():
+        if key == "column":
+            if not (isinstance(v, Scalar) and isinstance(v.value, str)):
+                raise SpecError(v.loc, "time: 'column' must be a column name")
+            column = v.value
+        elif key == "rate_hz":
+            value = v.value if isinstance(v, Scalar) else None
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not (0 < value < math.inf):
+                raise SpecError(v.loc, f"time: rate_hz must be a positive number of samples per second, not {_shown(v)}")
+            rate = float(value)
+        else:
+            raise SpecError(k.loc, f"unknown key '{key}' in time (expected column, rate_hz)")
+    return column, rate
+
+
+def _shown(node: object) -> str:
+    """A YAML value as the message quotes it."""
+    if isinstance(node, Scalar):
+        return repr(node.value) if isinstance(node.value, str) else str(node.value)
+    return "a list" if isinstance(node, Seq) else "a mapping"
 
 
 def _names(node: object, loc: Loc, what: str) -> list[str]:
@@ -183,6 +215,38 @@ def _hold(sample_t: np.ndarray, tick_t: np.ndarray) -> np.ndarray:
     return np.searchsorted(sample_t, tick_t + 1e-9, side="right") - 1
 
 
+def _row_times(path: Path, b: Binding, t: np.ndarray) -> np.ndarray:
+    """The time of each row: from the column, or by index at the binding's declared rate."""
+    if not np.all(np.isfinite(t)):
+        row = int(np.argmin(np.isfinite(t))) + 2
+        raise UsageError(f"{path}:{row}: column '{b.time}': time must be a finite number")
+    if b.rate_hz is not None:
+        by_index: np.ndarray = t[0] + np.arange(len(t)) / b.rate_hz
+        off = np.abs(t - by_index) * b.rate_hz
+        if np.any(off > 1.0 + 1e-6):
+            i = int(np.argmax(off > 1.0 + 1e-6))
+            raise UsageError(f"{path}:{i + 2}: column '{b.time}' reads {t[i]:g} s, but data row {i + 1} of a "
+                             f"{b.rate_hz:g} Hz recording is at {by_index[i]:g} s: more than one sample apart "
+                             f"(binding {b.name} declares rate_hz: {b.rate_hz:g})")
+        return by_index
+    step = np.diff(t)
+    if np.any(step < 0):
+        i = int(np.argmax(step < 0))
+        raise UsageError(f"{path}:{i + 3}: time goes back from {t[i]:g} s to {t[i + 1]:g} s")
+    repeats = int(np.count_nonzero(step == 0))
+    if repeats:
+        i = int(np.argmax(step == 0))
+        rows = "1 row repeats" if repeats == 1 else f"{repeats} rows repeat"
+        _warn(f"{path}:{i + 3}: warning: {rows} the time stamp of the row before "
+              f"(the later row wins); declare the recording's rate in a binding "
+              f"(time: {{column: {b.time}, rate_hz: RATE}}) to time rows by index")
+    return t
+
+
+def _warn(message: str) -> None:
+    print(message, file=sys.stderr)
+
+
 def load_trace(spec: ir.Spec, path: str | Path, binding: str | Path | None = None) -> Trace:
     """Read a CSV recording and resample it to the spec's rate."""
     p = Path(path)
@@ -195,9 +259,7 @@ def load_trace(spec: ir.Spec, path: str | Path, binding: str | Path | None = Non
         raise UsageError(f"{p}:{int(np.argmin(t_ok)) + 2}: empty time cell")
     if len(t) == 0:
         raise UsageError(f"{p}:2: the trace has no rows")
-    if np.any(np.diff(t) <= 0) or not np.all(np.isfinite(t)):
-        bad = int(np.argmax(~(np.diff(t) > 0))) + 3 if len(t) > 1 else 2
-        raise UsageError(f"{p}:{bad}: time must increase from row to row")
+    t = _row_times(p, b, t)
     names = {i.name for i in spec.inputs}
     for name, bound in b.inputs.items():
         if name not in names:

@@ -2,7 +2,7 @@
 binding: 1
 doc: GaitPrint hip angular velocity stands in for the actuator encoders; EMG held constant.
 match: [hip_vel_l_dps, hip_vel_r_dps]
-time: time_s
+time: {column: time_s, rate_hz: 200}
 inputs:
   hip_vel_l: {column: hip_vel_l_dps}
   hip_vel_r: {column: hip_vel_r_dps}
