@@ -59,7 +59,8 @@ class Binding:
 
 def bundled_bindings() -> list[Path]:
     root = resources.files("gaitspec.specs").joinpath("bindings")
-    return sorted(Path(str(p)) for p in root.iterdir() if str(p).endswith(".yaml"))
+    # can_*.yaml are CAN bindings (gaitspec.can), not trace bindings
+    return sorted(Path(str(p)) for p in root.iterdir() if str(p).endswith(".yaml") and not p.name.startswith("can_"))
 
 
 def bundled_recording(name: str) -> Path:
