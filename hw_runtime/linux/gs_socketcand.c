@@ -1,0 +1,184 @@
+/* The socketcand text protocol, server side, rawmode only: what python-can's socketcand client
+ * speaks. Handshake (each reply its own message, as the client reads them one recv at a time):
+ *   server `< hi >`; client `< open CHANNEL >` -> `< ok >`; client `< rawmode >` -> `< ok >`.
+ * Then the client sends `< send ID LEN B0 B1 ... >` (ID in hex, 3 digits standard, more
+ * extended; LEN and each byte in hex) and receives `< frame ID SECS.USECS DATA >` (ID 3 or 8
+ * hex digits, DATA the bytes run together, as the socketcand daemon writes them).
+ * A send with a bad id, length or byte is refused (counted, nothing forwarded). */
+#include <stdio.h>
+#include <string.h>
+#include <time.h>
+
+#include "gs_transport.h"
+
+enum { ST_GREETED = 0, ST_OPEN = 1, ST_RAW = 2 };
+
+#define MAX_TOKENS 72
+
+static void reply(gs_transport *t, gs_conn *c, const char *text)
+{
+    if (!gs_tr_queue(t, c, text, strlen(text))) {
+        t->stats.dropped++;
+    }
+    gs_transport_flush(t);
+}
+
+void gs_socketcand_greet(gs_transport *t, gs_conn *c)
+{
+    c->state = ST_GREETED;
+    reply(t, c, "< hi >");
+}
+
+/* Parse 1..8 hex digits into *v. */
+static bool parse_hex(const char *s, size_t maxdigits, uint32_t *v)
+{
+    size_t i;
+    uint32_t x = 0;
+    size_t n = strlen(s);
+    if (n == 0 || n > maxdigits) {
+        return false;
+    }
+    for (i = 0; i < n; i++) {
+        int d = gs_hex_value(s[i]);
+        if (d < 0) {
+            return false;
+        }
+        x = (x << 4) | (uint32_t)d;
+    }
+    *v = x;
+    return true;
+}
+
+static int parse_send(gs_transport *t, gs_conn *c, char **tok, size_t ntok)
+{
+    gs_frame f;
+    uint32_t id;
+    uint32_t len;
+    size_t i;
+    int64_t now;
+    char line[GS_TR_IN_BUF];
+    size_t n;
+    if (ntok < 3 || !parse_hex(tok[1], 8, &id) || !parse_hex(tok[2], 2, &len) || len > GS_FRAME_MAX_LEN ||
+        ntok != 3 + (size_t)len) {
+        return -1;
+    }
+    memset(&f, 0, sizeof f);
+    f.id = id;
+    f.len = (uint8_t)len;
+    f.flags = (uint8_t)((strlen(tok[1]) > 3 ? GS_FRAME_EXTENDED : 0u) | (len > 8u ? GS_FRAME_FD : 0u));
+    for (i = 0; i < len; i++) {
+        uint32_t b;
+        if (!parse_hex(tok[3 + i], 2, &b)) {
+            return -1;
+        }
+        f.data[i] = (uint8_t)b;
+    }
+    if (!gs_frame_len_valid(&f)) {
+        return -1;
+    }
+    now = gs_monotonic_ns();
+    c->active = true;
+    c->live_at_ns = now; /* it has read our `< ok >`: frames may follow at once */
+    gs_tr_push_rx(t, &f, now);
+    /* a bus: every other client sees the frame too */
+    n = gs_socketcand_format(&f, line, sizeof line);
+    for (i = 0; i < GS_TR_MAX_CLIENTS; i++) {
+        gs_conn *o = &t->conns[i];
+        if (o == c || o->fd < 0 || o->state != ST_RAW) {
+            continue;
+        }
+        if (gs_tr_queue(t, o, line, n)) {
+            t->stats.forwarded++;
+        } else {
+            o->dropped++;
+            t->stats.dropped++;
+        }
+    }
+    return 0;
+}
+
+int gs_socketcand_line(gs_transport *t, gs_conn *c, const char *msg, size_t n)
+{
+    char buf[GS_TR_IN_BUF];
+    char *tok[MAX_TOKENS];
+    size_t ntok = 0;
+    char *p;
+    if (n < 3 || n >= sizeof buf || msg[0] != '<' || msg[n - 1] != '>') {
+        return -1;
+    }
+    memcpy(buf, msg + 1, n - 2);
+    buf[n - 2] = '\0';
+    for (p = buf; *p != '\0';) {
+        while (*p == ' ') {
+            p++;
+        }
+        if (*p == '\0') {
+            break;
+        }
+        if (ntok == MAX_TOKENS) {
+            return -1;
+        }
+        tok[ntok++] = p;
+        while (*p != ' ' && *p != '\0') {
+            p++;
+        }
+        if (*p == ' ') {
+            *p++ = '\0';
+        }
+    }
+    if (ntok == 0) {
+        return -1;
+    }
+    if (strcmp(tok[0], "send") == 0 && c->state != ST_GREETED) {
+        return parse_send(t, c, tok, ntok);
+    }
+    if (strcmp(tok[0], "open") == 0 && ntok == 2 && c->state == ST_GREETED) {
+        if (strcmp(tok[1], t->cfg.channel) != 0) {
+            reply(t, c, "< error could not open bus >");
+            return -1;
+        }
+        c->state = ST_OPEN;
+        reply(t, c, "< ok >");
+        return 0;
+    }
+    if (strcmp(tok[0], "rawmode") == 0 && ntok == 1 && c->state == ST_OPEN) {
+        reply(t, c, "< ok >");
+        c->state = ST_RAW;
+        /* The client reads `< ok >` with one recv and compares it whole: frames sent right
+         * behind it could share that recv, so hold them a moment (or until it sends). */
+        c->live_at_ns = gs_monotonic_ns() + GS_TR_GRACE_NS;
+        return 0;
+    }
+    if (strcmp(tok[0], "echo") == 0 && ntok == 1) {
+        reply(t, c, "< echo >");
+        return 0;
+    }
+    if (c->state != ST_RAW) {
+        reply(t, c, "< error unknown command >"); /* in rawmode such a line would break the client */
+    }
+    return -1;
+}
+
+size_t gs_socketcand_format(const gs_frame *f, char *out, size_t cap)
+{
+    static const char hex[] = "0123456789ABCDEF";
+    struct timespec ts;
+    int k;
+    size_t n;
+    size_t i;
+    (void)clock_gettime(CLOCK_REALTIME, &ts);
+    if ((f->flags & GS_FRAME_EXTENDED) != 0u) {
+        k = snprintf(out, cap, "< frame %08lX %ld.%06ld ", (unsigned long)f->id, (long)ts.tv_sec, (long)(ts.tv_nsec / 1000));
+    } else {
+        k = snprintf(out, cap, "< frame %03lX %ld.%06ld ", (unsigned long)f->id, (long)ts.tv_sec, (long)(ts.tv_nsec / 1000));
+    }
+    n = k > 0 ? (size_t)k : 0u;
+    for (i = 0; i < f->len && n + 5 < cap; i++) {
+        out[n++] = hex[f->data[i] >> 4];
+        out[n++] = hex[f->data[i] & 0xFu];
+    }
+    out[n++] = ' ';
+    out[n++] = '>';
+    out[n] = '\0';
+    return n;
+}
