@@ -1,8 +1,15 @@
-"""Located diagnostics: every spec error names FILE:LINE:COL and what is wrong."""
+"""Located diagnostics: every spec error names FILE:LINE:COL, its severity and what is wrong.
+
+A diagnostic prints as a compiler's does (clang, rustc): the header line
+`FILE:LINE:COL: error: message`, then the source line and a caret under the column.
+"""
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
+
+ERROR, WARNING = "error", "warning"
 
 
 @dataclass(frozen=True)
@@ -21,16 +28,50 @@ class Loc:
         return Loc(self.file, self.line, self.col + offset)
 
 
-class SpecError(Exception):
-    """A malformed spec. The CLI prints it as `FILE:LINE:COL: message` and exits with 2."""
+def source_line(file: str, line: int) -> str | None:
+    """Line `line` (1-based) of a text file, or None when it cannot be read."""
+    try:
+        with Path(file).open(encoding="utf-8", errors="replace", newline="") as f:
+            for number, text in enumerate(f, start=1):
+                if number == line:
+                    return text.rstrip("\r\n")
+    except OSError:
+        return None
+    return None
 
-    def __init__(self, loc: Loc | None, message: str) -> None:
+
+def render(loc: Loc | None, severity: str, message: str, line_text: str | None = None) -> str:
+    """`FILE:LINE:COL: severity: message`, with the source line and a caret when known."""
+    if loc is None:
+        return f"{severity}: {message}"
+    head = f"{loc}: {severity}: {message}"
+    if line_text is None or loc.line < 1:
+        return head
+    # The caret line repeats the tabs of the source so that it stays under the column.
+    lead = "".join(ch if ch == "\t" else " " for ch in line_text[: max(loc.col - 1, 0)])
+    return f"{head}\n  {line_text}\n  {lead}^"
+
+
+class SpecError(Exception):
+    """A malformed spec. `str()` is `FILE:LINE:COL: message`; the CLI prints `render()`
+    (with the severity, the source line and a caret) and exits with 2."""
+
+    severity = ERROR
+
+    def __init__(self, loc: Loc | None, message: str, line_text: str | None = None) -> None:
         super().__init__(message)
         self.loc = loc
         self.message = message
+        self.line_text = line_text  # the source line, when the reader already holds it
 
     def __str__(self) -> str:
         return f"{self.loc}: {self.message}" if self.loc else self.message
+
+    def render(self) -> str:
+        text = self.line_text
+        if text is None and self.loc is not None:
+            text = source_line(self.loc.file, self.loc.line)
+        return render(self.loc, self.severity, self.message, text)
 
 
 class SpecErrors(Exception):
@@ -39,6 +80,9 @@ class SpecErrors(Exception):
     def __init__(self, errors: list[SpecError]) -> None:
         super().__init__("\n".join(str(e) for e in errors))
         self.errors = errors
+
+    def render(self) -> str:
+        return "\n".join(e.render() for e in self.errors)
 
 
 class UsageError(Exception):

@@ -122,10 +122,32 @@ class IfElse(Ast):
     other: Ast
 
 
+@dataclass(frozen=True)
+class ParseLimits:
+    """How much nesting the parser accepts; beyond it, a located ParseError (never recursion)."""
+
+    nesting: int = 32  # parentheses and calls inside one another
+    ifs: int = 16  # `if` inside `if`
+    prefix: int = 16  # `-` and `not` in a row
+    terms: int = 100  # operands in one chain of binary operators
+
+
+_BINARY = {"->": 1, "or": 2, "and": 3, "<": 5, "<=": 5, ">": 5, ">=": 5, "==": 5, "!=": 5,
+           "+": 6, "-": 6, "*": 7, "/": 7}
+_COMPARE = 5
+_NOT = 4  # `not` binds looser than comparisons: `not a < b` is `not (a < b)`
+
+
 class _Parser:
-    def __init__(self, text: str) -> None:
+    """Precedence climbing. Operator chains and prefix runs are loops; only parentheses, calls
+    and `if` recurse, and each of those is counted against the limits."""
+
+    def __init__(self, text: str, limits: ParseLimits) -> None:
         self.toks = tokenize(text)
         self.i = 0
+        self.limits = limits
+        self.nesting = 0
+        self.ifs = 0
 
     @property
     def tok(self) -> Tok:
@@ -149,6 +171,13 @@ class _Parser:
         t = self.tok
         return "the end of the expression" if t.kind == "end" else f"'{t.text}'"
 
+    def _binop(self) -> int:
+        """The precedence of the binary operator at the cursor, or 0."""
+        t = self.tok
+        if t.kind == "op" or (t.kind == "name" and t.text in ("and", "or")):
+            return _BINARY.get(t.text, 0)
+        return 0
+
     def parse(self) -> Ast:
         node = self.expr()
         if self.tok.kind != "end":
@@ -158,70 +187,67 @@ class _Parser:
     def expr(self) -> Ast:
         if self.at("if"):
             pos = self.take().pos
+            self.ifs += 1
+            if self.ifs > self.limits.ifs:
+                raise ParseError(pos, f"more than {self.limits.ifs} nested 'if' (the limit): "
+                                      "define signals for the inner choices")
             cond = self.expr()
             self.expect("then")
             then = self.expr()
             self.expect("else")
             other = self.expr()
+            self.ifs -= 1
             return IfElse(pos, cond, then, other)
-        return self.implies()
+        return self.binary(1)
 
-    def implies(self) -> Ast:
-        left = self.or_()
-        if self.at("->"):
-            pos = self.take().pos
-            return Binary(pos, "->", left, self.implies())
-        return left
-
-    def or_(self) -> Ast:
-        left = self.and_()
-        while self.at("or"):
-            pos = self.take().pos
-            left = Binary(pos, "or", left, self.and_())
-        return left
-
-    def and_(self) -> Ast:
-        left = self.not_()
-        while self.at("and"):
-            pos = self.take().pos
-            left = Binary(pos, "and", left, self.not_())
-        return left
-
-    def not_(self) -> Ast:
-        if self.at("not"):
-            pos = self.take().pos
-            return Unary(pos, "not", self.not_())
-        return self.compare()
-
-    def compare(self) -> Ast:
-        left = self.sum()
-        if self.tok.kind == "op" and self.tok.text in ("<", "<=", ">", ">=", "==", "!="):
+    def binary(self, min_prec: int) -> Ast:
+        """Operators of precedence >= min_prec, left to right; `->` (the lowest) associates to
+        the right, so its operands are gathered and folded at the end."""
+        left = self.prefixed(min_prec)
+        terms = 1
+        implied: list[tuple[int, Ast]] = []  # (position of '->', the operand after it)
+        while (prec := self._binop()) >= min_prec and prec > 0:
             t = self.take()
-            right = self.sum()
-            if self.tok.kind == "op" and self.tok.text in ("<", "<=", ">", ">=", "==", "!="):
+            terms += 1
+            if terms > self.limits.terms:
+                raise ParseError(t.pos, f"more than {self.limits.terms} operands in one chain of operators "
+                                        "(the limit): define signals for parts of it")
+            right = self.binary(prec + 1)
+            if t.text == "->":
+                implied.append((t.pos, right))
+                continue
+            if prec == _COMPARE and self._binop() == _COMPARE:
                 raise ParseError(self.tok.pos, "comparisons do not chain: use 'and'")
-            return Binary(t.pos, t.text, left, right)
+            left = Binary(t.pos, t.text, left, right)
+        if implied:
+            out = implied[-1][1]
+            for k in range(len(implied) - 1, 0, -1):
+                out = Binary(implied[k][0], "->", implied[k - 1][1], out)
+            left = Binary(implied[0][0], "->", left, out)
         return left
 
-    def sum(self) -> Ast:
-        left = self.product()
-        while self.tok.kind == "op" and self.tok.text in ("+", "-"):
-            t = self.take()
-            left = Binary(t.pos, t.text, left, self.product())
-        return left
+    def _run(self, text: str) -> list[Tok]:
+        """Consecutive prefix operators `text`, within the limit."""
+        ops: list[Tok] = []
+        while self.at(text):
+            ops.append(self.take())
+            if len(ops) > self.limits.prefix:
+                raise ParseError(ops[-1].pos, f"more than {self.limits.prefix} '{text}' in a row (the limit)")
+        return ops
 
-    def product(self) -> Ast:
-        left = self.unary()
-        while self.tok.kind == "op" and self.tok.text in ("*", "/"):
-            t = self.take()
-            left = Binary(t.pos, t.text, left, self.unary())
-        return left
-
-    def unary(self) -> Ast:
-        if self.at("-"):
-            pos = self.take().pos
-            return Unary(pos, "-", self.unary())
-        return self.postfix()
+    def prefixed(self, min_prec: int) -> Ast:
+        """`not` (over a comparison) or unary `-` (over a postfix expression), repeated."""
+        if self.at("not"):
+            if min_prec > _NOT:
+                raise ParseError(self.tok.pos, "unexpected keyword 'not': put the negated condition in parentheses")
+            ops = self._run("not")
+            node = self.binary(_NOT + 1)
+        else:
+            ops = self._run("-")
+            node = self.postfix()
+        for t in reversed(ops):
+            node = Unary(t.pos, t.text, node)
+        return node
 
     def _int(self) -> int:
         t = self.tok
@@ -243,6 +269,12 @@ class _Parser:
             node = Index(node.pos, node, lo, hi)
         return node
 
+    def _nested(self, pos: int) -> None:
+        self.nesting += 1
+        if self.nesting > self.limits.nesting:
+            raise ParseError(pos, f"more than {self.limits.nesting} nested parentheses and calls (the limit): "
+                                  "define signals for the inner parts")
+
     def atom(self) -> Ast:
         t = self.tok
         if t.kind == "num":
@@ -256,7 +288,7 @@ class _Parser:
                 raise ParseError(t.pos, f"unexpected keyword '{t.text}'")
             self.take()
             if self.at("("):
-                self.take()
+                self._nested(self.take().pos)
                 args: list[Ast] = []
                 if not self.at(")"):
                     args.append(self.expr())
@@ -264,6 +296,7 @@ class _Parser:
                         self.take()
                         args.append(self.expr())
                 self.expect(")")
+                self.nesting -= 1
                 return Call(t.pos, t.text, tuple(args))
             if self.at("."):
                 self.take()
@@ -274,13 +307,43 @@ class _Parser:
                 return Name(t.pos, t.text, attr.text)
             return Name(t.pos, t.text)
         if self.at("("):
-            self.take()
+            self._nested(self.take().pos)
             node = self.expr()
             self.expect(")")
+            self.nesting -= 1
             return node
         raise ParseError(t.pos, f"expected a value but found {self._describe()}")
 
 
-def parse_expr(text: str) -> Ast:
+def children(node: Ast) -> tuple[Ast, ...]:
+    if isinstance(node, Index):
+        return (node.base,)
+    if isinstance(node, Call):
+        return node.args
+    if isinstance(node, Unary):
+        return (node.arg,)
+    if isinstance(node, Binary):
+        return (node.left, node.right)
+    if isinstance(node, IfElse):
+        return (node.cond, node.then, node.other)
+    return ()
+
+
+def depth(node: Ast) -> tuple[int, Ast]:
+    """The depth of a syntax tree (a leaf is 1) and its deepest node, without recursion."""
+    best, deepest = 0, node
+    stack = [(node, 1)]
+    while stack:
+        n, d = stack.pop()
+        if d > best:
+            best, deepest = d, n
+        stack.extend((c, d + 1) for c in children(n))
+    return best, deepest
+
+
+def parse_expr(text: str, limits: ParseLimits | None = None) -> Ast:
     """Parse an expression string; raises ParseError with the offset of the problem."""
-    return _Parser(text).parse()
+    try:
+        return _Parser(text, limits or ParseLimits()).parse()
+    except RecursionError:  # not reached within the limits; a located error all the same
+        raise ParseError(0, "the expression nests too deeply") from None

@@ -6,6 +6,7 @@ from, so that every later error can point at the exact key or expression.
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass, field
 
 import yaml
@@ -20,6 +21,22 @@ class Scalar:
     # Column offset from `loc` to the first character of the scalar's text: 1 for a quoted
     # scalar, 0 for a plain one; None for block scalars, whose columns cannot be mapped.
     text_offset: int | None = 0
+    # The text as written, before YAML 1.1 resolved it (`on` for the boolean true, `1e2` for
+    # the string "1e2"), so that messages can say how YAML read it.
+    raw: str = ""
+    plain: bool = True  # written without quotes or block style
+
+    def yaml_reading(self) -> str | None:
+        """How YAML 1.1 read an unquoted scalar, when that is likely not what was meant."""
+        if not self.plain:
+            return None
+        if isinstance(self.value, bool) and self.raw.lower() not in ("true", "false"):
+            return (f"YAML 1.1 reads unquoted {self.raw} as the boolean {str(self.value).lower()}: "
+                    f"write \"{self.raw}\" for the text, or true / false")
+        if isinstance(self.value, str) and _NUMBERLIKE.match(self.value):
+            return (f"YAML 1.1 reads {self.value} as text, not a number (a YAML float needs a dot and a "
+                    f"signed exponent): write {_yaml_float(self.value)}")
+        return None
 
 
 @dataclass
@@ -42,6 +59,22 @@ class Map:
 
 
 Node = Scalar | Seq | Map
+
+# Numbers that YAML 1.1 leaves as strings: exponents without a dot or without a sign.
+_NUMBERLIKE = re.compile(r"^[-+]?(\d[\d_]*\.?[\d_]*|\.\d[\d_]*)[eE][-+]?\d+$")
+MAX_DEPTH = 64  # nesting of YAML collections; a spec needs 5 (frontend.LIMITS.yaml_depth)
+
+
+def _yaml_float(text: str) -> str:
+    """`text` (a number YAML 1.1 took for a string) written so that YAML reads a float."""
+    mant, _, exp = text.replace("_", "").lower().partition("e")
+    if "." not in mant:
+        mant += ".0"
+    elif mant.endswith("."):
+        mant += "0"
+    if exp[0] not in "+-":
+        exp = "+" + exp
+    return f"{mant}e{exp}"
 
 
 def _loc(file: str, node: yaml.Node) -> Loc:
@@ -76,28 +109,31 @@ def _scalar_value(node: yaml.ScalarNode) -> str | int | float | bool | None:
     return text
 
 
-def _convert(file: str, node: yaml.Node) -> Node:
+def _convert(file: str, node: yaml.Node, depth: int = 0) -> Node:
     loc = _loc(file, node)
+    if depth > MAX_DEPTH:
+        raise SpecError(loc, f"the YAML nests collections more than {MAX_DEPTH} deep")
     if isinstance(node, yaml.ScalarNode):
         offset: int | None = 0
         if node.style in ("'", '"'):
             offset = 1
         elif node.style in ("|", ">"):
             offset = None
-        return Scalar(_scalar_value(node), loc, offset)
+        return Scalar(_scalar_value(node), loc, offset, str(node.value), node.style is None)
     if isinstance(node, yaml.SequenceNode):
-        return Seq([_convert(file, item) for item in node.value], loc)
+        return Seq([_convert(file, item, depth + 1) for item in node.value], loc)
     if isinstance(node, yaml.MappingNode):
         out = Map(loc=loc)
         for key_node, value_node in node.value:
-            key = _convert(file, key_node)
+            key = _convert(file, key_node, depth + 1)
             if not isinstance(key, Scalar) or not isinstance(key.value, (str, int, float, bool)):
                 raise SpecError(key.loc, "mapping keys must be plain names")
-            name = str(key.value)
+            # A key is a name as written: `on:` names 'on', not the boolean YAML 1.1 reads.
+            name = key.raw
             if name in out.entries:
                 first = out.entries[name][0].loc
                 raise SpecError(key.loc, f"duplicate key '{name}' (first defined at line {first.line})")
-            out.entries[name] = (key, _convert(file, value_node))
+            out.entries[name] = (key, _convert(file, value_node, depth + 1))
         return out
     raise SpecError(loc, f"unsupported YAML node {node.tag}")
 
@@ -106,6 +142,8 @@ def load_yaml(text: str, file: str) -> Node:
     """Parse one YAML document into located nodes; syntax errors become SpecError."""
     try:
         root = yaml.compose(text, Loader=yaml.SafeLoader)
+    except RecursionError:
+        raise SpecError(Loc(file, 1, 1), f"the YAML nests collections more than {MAX_DEPTH} deep") from None
     except yaml.MarkedYAMLError as exc:
         mark = exc.problem_mark or exc.context_mark
         loc = Loc(file, mark.line + 1, mark.column + 1) if mark else Loc(file, 1, 1)
