@@ -100,6 +100,7 @@ static void conn_reset(gs_conn *c, int fd, bool stream)
     c->state = 0;
     c->active = false;
     c->skipping = false;
+    c->stray = false;
     c->stream = stream;
     c->live_at_ns = 0;
     c->in_len = 0;
@@ -353,11 +354,14 @@ static void feed(gs_transport *t, gs_conn *c, const char *buf, size_t n)
             continue;
         }
         if (scd && c->in_len == 0 && ch != '<') {
-            if (ch != ' ' && ch != '\n' && ch != '\r' && ch != '\t') {
-                handle_message(t, c, &ch, 1); /* stray text outside a message: refused */
+            bool space = ch == ' ' || ch == '\n' || ch == '\r' || ch == '\t';
+            if (!space && !c->stray) {
+                handle_message(t, c, &ch, 1); /* stray text outside a message: refused, once a run */
             }
+            c->stray = !space;
             continue;
         }
+        c->stray = false;
         if (!scd && c->in_len == 0 && ch == '\n') {
             continue; /* tolerate CR LF */
         }
@@ -382,7 +386,14 @@ static void read_conn(gs_transport *t, gs_conn *c)
 {
     char buf[4096];
     for (;;) {
-        ssize_t r = read(c->fd, buf, sizeof buf);
+        /* read no more than the ring can take (6 bytes: the shortest SLCAN frame): the rest
+         * waits in the kernel and TCP slows the sender down instead of frames being lost */
+        size_t room = (GS_TR_RX_RING - t->ring_len) * 6u;
+        ssize_t r;
+        if (room == 0) {
+            return;
+        }
+        r = read(c->fd, buf, room < sizeof buf ? room : sizeof buf);
         if (r > 0) {
             feed(t, c, buf, (size_t)r);
             if (c->fd < 0) {
@@ -405,6 +416,7 @@ static void accept_clients(gs_transport *t)
 {
     for (;;) {
         int one = 1;
+        int sndbuf = 65536;
         gs_conn *c;
         int fd = accept(t->listen_fd, NULL, NULL);
         if (fd < 0) {
@@ -417,6 +429,8 @@ static void accept_clients(gs_transport *t)
             continue;
         }
         (void)setsockopt(fd, IPPROTO_TCP, TCP_NODELAY, &one, (socklen_t)sizeof one);
+        /* a bounded kernel queue too: a peer that stops reading costs frames, not latency */
+        (void)setsockopt(fd, SOL_SOCKET, SO_SNDBUF, &sndbuf, (socklen_t)sizeof sndbuf);
         conn_reset(c, fd, true);
         t->stats.clients_accepted++;
         if (t->cfg.kind == GS_TRANSPORT_SOCKETCAND) {
@@ -449,7 +463,7 @@ int gs_transport_poll(gs_transport *t, int timeout_ms)
             continue;
         }
         pfd[n].fd = c->fd;
-        pfd[n].events = POLLIN;
+        pfd[n].events = t->ring_len < GS_TR_RX_RING ? POLLIN : 0;
         if (c->out_len > 0) {
             if (now >= c->live_at_ns) {
                 pfd[n].events |= POLLOUT;
@@ -555,6 +569,9 @@ void gs_transport_close(gs_transport *t)
     gs_transport_flush(t);
     for (i = 0; i < GS_TR_MAX_CLIENTS; i++) {
         if (t->conns[i].fd >= 0) {
+            if (t->conns[i].stream) {
+                (void)shutdown(t->conns[i].fd, SHUT_WR);
+            }
             (void)close(t->conns[i].fd);
             t->conns[i].fd = -1;
         }

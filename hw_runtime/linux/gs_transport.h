@@ -59,6 +59,7 @@ typedef struct {
     int state;             /* protocol state, backend-defined */
     bool active;           /* it has sent at least one frame */
     bool skipping;         /* an over-long message is being discarded up to its end */
+    bool stray;            /* inside a run of text outside any socketcand message */
     bool stream;           /* a TCP connection (closing it on EOF), not a device */
     int64_t live_at_ns;    /* socketcand: frames are flushed to it from this time on */
     size_t in_len;

@@ -1,0 +1,124 @@
+"""Write and compile the C runtime of one spec: `DIR/gaitspec-rt` (what `gaitspec build` does).
+
+DIR/generated/ holds the spec's step, its CAN glue and codecs and the runtime adapter (gs_spec.*);
+DIR/runtime/ a copy of the runtime sources (hw_runtime/core, hw_runtime/linux); DIR/Makefile
+rebuilds the binary with the same flags (set CC to cross-compile for a board). Everything is
+compiled as C99 with -ffp-contract=off (the bit-exact numerics) and warnings as errors; only the
+Linux port's files get the POSIX feature macros.
+"""
+
+from __future__ import annotations
+
+import os
+import shlex
+import shutil
+import subprocess
+from collections.abc import Mapping
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+
+from ..errors import UsageError
+
+RUNTIME_SRC = Path(__file__).resolve().parents[2] / "hw_runtime"
+C_FLAGS = ("-std=c99", "-ffp-contract=off", "-O2", "-Wall", "-Wextra", "-Wpedantic", "-Wconversion", "-Werror")
+POSIX_FLAGS = ("-D_DEFAULT_SOURCE", "-D_XOPEN_SOURCE=700")
+BINARY = "gaitspec-rt"
+
+_MAKEFILE = """\
+# Rebuilds gaitspec-rt from these sources with the flags `gaitspec build` used.
+# Cross-compile for a board: make CC=arm-linux-gnueabihf-gcc
+CC ?= cc
+CFLAGS = {cflags}
+POSIX = {posix}
+INC = -Igenerated -Iruntime -Iruntime/core -Iruntime/linux
+PORTABLE = $(wildcard generated/*.c) $(wildcard runtime/core/*.c)
+LINUX = $(wildcard runtime/linux/*.c)
+
+{binary}: $(PORTABLE) $(LINUX)
+\t$(CC) $(CFLAGS) $(INC) -c $(PORTABLE)
+\t$(CC) $(CFLAGS) $(POSIX) $(INC) -c $(LINUX)
+\t$(CC) -o $@ $(notdir $(PORTABLE:.c=.o) $(LINUX:.c=.o)) -lm
+
+clean:
+\trm -f *.o {binary}
+"""
+
+
+@dataclass(frozen=True)
+class RuntimeBuild:
+    out_dir: Path
+    binary: Path
+    sources: tuple[Path, ...]
+    size_bytes: int
+
+
+def runtime_sources() -> dict[str, str]:
+    """The runtime's own sources, by path under DIR/runtime/."""
+    files: dict[str, str] = {"gaitspec_runtime.h": (RUNTIME_SRC / "gaitspec_runtime.h").read_text(encoding="utf-8")}
+    for part in ("core", "linux"):
+        for p in sorted((RUNTIME_SRC / part).iterdir()):
+            if p.suffix in (".c", ".h"):
+                files[f"{part}/{p.name}"] = p.read_text(encoding="utf-8")
+    return files
+
+
+def _compiler(cc: str | None) -> list[str]:
+    cmd = shlex.split(cc or os.environ.get("CC", "cc"))
+    if not cmd or shutil.which(cmd[0]) is None:
+        raise UsageError(f"no C compiler {cmd[0] if cmd else cc!r} on PATH (install gcc, or set CC)")
+    return cmd
+
+
+def check_out_dir(out_dir: Path) -> None:
+    """Refuse, before any work, an output folder that is a file or cannot be created."""
+    q = out_dir.absolute()
+    while not q.exists() and q != q.parent:
+        q = q.parent
+    if not q.is_dir():
+        raise UsageError(f"{out_dir}: cannot create the output folder: {q} is a file, not a folder")
+    if not os.access(q, os.W_OK | os.X_OK):
+        raise UsageError(f"{out_dir}: the output folder is not writable ({q})")
+
+
+def write_runtime(generated: Mapping[str, str], out_dir: Path) -> list[Path]:
+    """Write the generated C (file name -> text) and the runtime sources into out_dir."""
+    check_out_dir(out_dir)
+    files: dict[Path, str] = {out_dir / "generated" / name: text for name, text in generated.items()}
+    files.update({out_dir / "runtime" / name: text for name, text in runtime_sources().items()})
+    files[out_dir / "Makefile"] = _MAKEFILE.format(cflags=" ".join(C_FLAGS), posix=" ".join(POSIX_FLAGS), binary=BINARY)
+    for path, text in files.items():
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            path.write_text(text, encoding="utf-8")
+        except OSError as exc:
+            raise UsageError(f"{path}: cannot write: {exc.strerror or exc}") from None
+    return list(files)
+
+
+def compile_runtime(out_dir: Path, cc: str | None = None) -> RuntimeBuild:
+    """Compile out_dir's sources into out_dir/gaitspec-rt. A compiler error in these sources is
+    a defect of gaitspec (RuntimeError), not of the user's input."""
+    compiler = _compiler(cc)
+    inc = [f"-I{out_dir / d}" for d in ("generated", "runtime", "runtime/core", "runtime/linux")]
+    obj_dir = out_dir / "obj"
+    obj_dir.mkdir(exist_ok=True)
+    portable = sorted((out_dir / "generated").glob("*.c")) + sorted((out_dir / "runtime" / "core").glob("*.c"))
+    linux = sorted((out_dir / "runtime" / "linux").glob("*.c"))
+    jobs: list[list[str]] = []
+    objects: list[str] = []
+    for src in portable + linux:
+        obj = str(obj_dir / f"{src.parent.name}__{src.stem}.o")
+        extra = list(POSIX_FLAGS) if src in linux else []
+        jobs.append([*compiler, *C_FLAGS, *extra, *inc, "-c", str(src), "-o", obj])
+        objects.append(obj)
+    with ThreadPoolExecutor(max_workers=os.cpu_count() or 2) as pool:
+        results = list(pool.map(lambda cmd: subprocess.run(cmd, capture_output=True, text=True), jobs))
+    for cmd, res in zip(jobs, results, strict=True):
+        if res.returncode != 0:
+            raise RuntimeError(f"C build failed: {shlex.join(cmd)}\n{res.stderr}")
+    binary = out_dir / BINARY
+    res = subprocess.run([*compiler, "-o", str(binary), *objects, "-lm"], capture_output=True, text=True)
+    if res.returncode != 0:
+        raise RuntimeError(f"C link failed:\n{res.stderr}")
+    return RuntimeBuild(out_dir, binary, tuple(portable + linux), binary.stat().st_size)
