@@ -215,7 +215,8 @@ def test_csv_round_trip(default_spec: ir.Spec, tmp_path: Path) -> None:
     back = load_trace(default_spec, path)
     assert back.ticks == tr.ticks
     for name, v in tr.values.items():
-        np.testing.assert_allclose(back.values[name], v, rtol=0, atol=0, equal_nan=True)
+        # read back in the spec's real type, which is what the model sees
+        np.testing.assert_allclose(back.values[name], v.astype(back.values[name].dtype), rtol=0, atol=0, equal_nan=True)
         np.testing.assert_array_equal(back.ages_ms[name], tr.ages_ms[name])
     for c in ("contact_l", "contact_r"):
         np.testing.assert_array_equal(back.reference[c], tr.reference[c])

@@ -61,12 +61,13 @@ def run_python(spec: ir.Spec, trace: Trace, params: dict[str, Any] | None = None
     outs = {o.name: np.zeros(ticks) for o in spec.outputs}
     states = {m.name: np.zeros(ticks, dtype=np.int32) for m in spec.machines}
     violated: list[tuple[int, str]] = []
-    # Pre-convert to the real type so the model sees exactly what C would receive.
+    # Pre-convert to the real type so the model sees exactly what C would receive (no copy when
+    # the trace already holds that type: a long trace is read in it).
     vals = {}
     for i in spec.inputs:
         v = trace.values[i.name]
-        vals[i.name] = (v != 0) & ~np.isnan(v) if i.kind is ir.Ty.BOOL else v.astype(real)
-    ages = {i.name: trace.ages_ms[i.name].astype(np.int64) for i in spec.inputs}
+        vals[i.name] = (v != 0) & ~np.isnan(v) if i.kind is ir.Ty.BOOL else np.asarray(v, dtype=real)
+    ages = {i.name: trace.ages_ms[i.name] for i in spec.inputs}
     names = [i.name for i in spec.inputs]
     with np.errstate(all="ignore"):
         for k in range(ticks):

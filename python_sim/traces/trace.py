@@ -20,10 +20,12 @@ NEVER_MS = 4294967295
 class Trace:
     rate_hz: float
     time_s: np.ndarray  # (T,) tick times
-    values: dict[str, np.ndarray]  # input -> (T,) or (T, n) float64; bools as 0/1; NaN if absent
+    # input -> (T,) or (T, n) values in float64 or the spec's real type; bools as 0/1; NaN if absent
+    values: dict[str, np.ndarray]
     ages_ms: dict[str, np.ndarray]  # input -> (T,) uint32 age of the value at each tick
     reference: dict[str, np.ndarray] = field(default_factory=dict)  # e.g. contact_l, contact_r
     source: str = ""
+    warnings: list[str] = field(default_factory=list)  # what the reader warned about
 
     @property
     def ticks(self) -> int:
@@ -37,6 +39,7 @@ class Trace:
             {k: v[start:stop] for k, v in self.ages_ms.items()},
             {k: v[start:stop] for k, v in self.reference.items()},
             self.source,
+            self.warnings,
         )
 
 

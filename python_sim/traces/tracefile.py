@@ -13,54 +13,35 @@ Resampling is sample-and-hold, as a fixed-rate controller sees its sensors: at e
 latest sample at or before the tick is used and its age is the time since that sample. An
 empty cell means no sample (the value ages, and goes stale past its deadline); the text `nan`
 is a sample whose value is NaN. Inputs with no source stay absent: never fresh.
+
+Memory: only the columns the spec needs are kept, in the spec's real type (docs/traces.md
+gives the cost of a long log).
 """
 
 from __future__ import annotations
 
 import csv
+import difflib
 import math
 import sys
-from dataclasses import dataclass, field
+from collections.abc import Callable
 from importlib import resources
 from pathlib import Path
 
 import numpy as np
 
 from gaitspec import ir
-from gaitspec.errors import Loc, SpecError, UsageError
-from gaitspec.sim.traces.trace import NEVER_MS, Trace, empty_inputs
-from gaitspec.yamlsrc import Map, Scalar, Seq, load_yaml
+from gaitspec.errors import UsageError
+from gaitspec.sim.traces.binding import Binding, check_against, choose_binding, native_columns
+from gaitspec.sim.traces.csvcolumns import Block, CsvColumns, Group
+from gaitspec.sim.traces.trace import NEVER_MS, Trace
 
-REFERENCE_COLUMNS = ("contact_l", "contact_r")
-
-
-@dataclass
-class Source:
-    """Where one input comes from: CSV columns (one per element) or a constant."""
-
-    columns: list[str] = field(default_factory=list)
-    constant: float | None = None
-    scale: float = 1.0
-
-
-@dataclass
-class Binding:
-    name: str
-    match: list[str]
-    time: str
-    inputs: dict[str, Source]
-    reference: dict[str, str]
-    file: str = ""
-    rate_hz: float | None = None  # the recording's nominal rate: rows are timed by index
-
-
-# ---------------------------------------------------------------- bindings
-
-
-def bundled_bindings() -> list[Path]:
-    root = resources.files("gaitspec.specs").joinpath("bindings")
-    # can_*.yaml are CAN bindings (gaitspec.can), not trace bindings
-    return sorted(Path(str(p)) for p in root.iterdir() if str(p).endswith(".yaml") and not p.name.startswith("can_"))
+# The longest time between two rows that is read without being asked (load_trace's max_gap_s,
+# the CLI's --max-gap): a longer gap is more often a clock jump or two logs run together than
+# a recording, and it would be simulated tick by tick.
+MAX_GAP_S = 60.0
+# No trace longer than this many ticks (about 28 hours at 1 kHz, some 10 GB in memory).
+MAX_TICKS = 100_000_000
 
 
 def bundled_recording(name: str) -> Path:
@@ -68,147 +49,158 @@ def bundled_recording(name: str) -> Path:
     return Path(str(resources.files("gaitspec.sim").joinpath("data", name)))
 
 
-def load_binding(path: str | Path) -> Binding:
-    file = str(path)
-    try:
-        text = Path(path).read_text(encoding="utf-8")
-    except OSError as exc:
-        raise SpecError(None, f"{file}: cannot read the binding: {exc}") from None
-    root = load_yaml(text, file)
-    if not isinstance(root, Map):
-        raise SpecError(root.loc, "a binding must be a mapping")
-    allowed = {"binding", "doc", "match", "time", "inputs", "reference"}
-    for key, (k, _) in root.entries.items():
-        if key not in allowed:
-            raise SpecError(k.loc, f"unknown key '{key}' in binding (expected one of: {', '.join(sorted(allowed))})")
-    ver = root.get("binding")
-    if not isinstance(ver, Scalar) or ver.value != 1:
-        raise SpecError(ver.loc if ver else root.loc, "a binding starts with 'binding: 1'")
-    match = _names(root.get("match"), root.loc, "match")
-    time_col, rate_hz = _time(root.get("time"))
-    inputs: dict[str, Source] = {}
-    inode = root.get("inputs")
-    if not isinstance(inode, Map):
-        raise SpecError(inode.loc if inode else root.loc, "a binding needs 'inputs' (a mapping)")
-    for name, (k, v) in inode.entries.items():
-        inputs[name] = _source(v, k.loc, name)
-    reference: dict[str, str] = {}
-    if isinstance(rnode := root.get("reference"), Map):
-        reference = {n: str(v.value) for n, (_, v) in rnode.entries.items() if isinstance(v, Scalar)}
-    return Binding(Path(file).stem, match, time_col, inputs, reference, file, rate_hz)
+def print_warning(message: str) -> None:
+    print(message, file=sys.stderr)
 
 
-def _time(node: object) -> tuple[str, float | None]:
-    """`time: COLUMN` or `time: {column: COLUMN, rate_hz: RATE}`."""
-    if node is None:
-        return "time_s", None
-    if isinstance(node, Scalar) and isinstance(node.value, str):
-        return node.value, None
-    if not isinstance(node, Map):
-        raise SpecError(getattr(node, "loc", None), "'time' must be a column name or {column: NAME, rate_hz: RATE}")
-    column, rate = "time_s", None
-    for key, (k, v) in node.entries.items():
-        if key == "column":
-            if not (isinstance(v, Scalar) and isinstance(v.value, str)):
-                raise SpecError(v.loc, "time: 'column' must be a column name")
-            column = v.value
-        elif key == "rate_hz":
-            value = v.value if isinstance(v, Scalar) else None
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not (0 < value < math.inf):
-                raise SpecError(v.loc, f"time: rate_hz must be a positive number of samples per second, not {_shown(v)}")
-            rate = float(value)
-        else:
-            raise SpecError(k.loc, f"unknown key '{key}' in time (expected column, rate_hz)")
-    return column, rate
+def load_trace(spec: ir.Spec, path: str | Path, binding: str | Path | None = None, *,
+               max_gap_s: float = MAX_GAP_S, warn: Callable[[str], None] = print_warning) -> Trace:
+    """Read a CSV recording and resample it to the spec's rate.
+
+    Warnings (`FILE:LINE:COL: warning: ...`) go to `warn` and are kept in `Trace.warnings`.
+    """
+    p = Path(path)
+    notes: list[str] = []
+
+    def note(message: str) -> None:
+        notes.append(message)
+        warn(message)
+
+    csvf = CsvColumns(p, note)
+    header = csvf.header
+    b = choose_binding(spec, header, binding)
+    check_against(b, spec)
+    if b.time not in header:
+        raise UsageError(f"{p}:1:1: no time column '{b.time}'{_like(b.time, header)} (binding: {b.name})")
+    real = np.float32 if spec.real == "float32" else np.float64
+    groups: dict[str, Group] = {"": Group((b.time,), np.float64)}
+    for inp in spec.inputs:
+        src = b.inputs.get(inp.name)
+        if src is None:
+            _absent(p, spec, b, inp, header, note)
+            continue
+        for c in src.columns:
+            if c not in header:
+                raise UsageError(f"{p}:1:1: binding {b.name} needs column '{c}' for input '{inp.name}'{_like(c, header)}")
+        if src.columns:
+            groups[inp.name] = Group(tuple(src.columns), real, src.scale)
+            if f"{inp.name}_age_ms" in header:
+                groups[inp.name + "_age_ms"] = Group((f"{inp.name}_age_ms",), np.float64)
+    for ref_name, col in b.reference.items():
+        if col in header:
+            groups["ref:" + ref_name] = Group((col,), np.float32)
+    rows, blocks = csvf.read(groups)
+    if rows == 0:
+        raise UsageError(f"{p}:2:1: the trace has no rows")
+    t = _row_times(p, b, blocks.pop(""), _col(header, header.index(b.time)), max_gap_s, note)
+    rate = spec.rate_hz
+    n_ticks = math.floor((t[-1] - t[0]) * rate + 1e-6) + 1
+    if n_ticks > MAX_TICKS:
+        raise UsageError(f"{p}:{rows + 1}:1: the trace spans {t[-1] - t[0]:g} s: {n_ticks} ticks at {rate:g} Hz, "
+                         f"more than the {MAX_TICKS} a run holds")
+    tick_t = t[0] + np.arange(n_ticks) / rate
+    aligned = n_ticks == rows and bool(np.array_equal(tick_t, t))
+    values: dict[str, np.ndarray] = {}
+    ages: dict[str, np.ndarray] = {}
+    for inp in spec.inputs:
+        shape = (n_ticks,) if inp.size is None else (n_ticks, inp.size)
+        src = b.inputs.get(inp.name)
+        block = blocks.pop(inp.name, None)
+        if src is not None and src.constant is not None:
+            values[inp.name] = np.full(shape, src.constant, dtype=real)
+            ages[inp.name] = np.zeros(n_ticks, dtype=np.uint32)
+            continue
+        held = None if block is None else _hold_block(block, t, tick_t, aligned)
+        if held is None:
+            if block is not None:
+                first = header.index(b.inputs[inp.name].columns[0])
+                note(f"{p}:1:{_col(header, first)}: warning: no row has a value for input '{inp.name}' "
+                     f"(column{'s' if inp.size else ''} {', '.join(b.inputs[inp.name].columns)}): it is never fresh")
+            values[inp.name] = np.full(shape, np.nan, dtype=real)
+            ages[inp.name] = np.full(n_ticks, NEVER_MS, dtype=np.uint32)
+            continue
+        v, src_rows, have = held
+        values[inp.name] = v.reshape(shape)
+        extra = blocks.pop(inp.name + "_age_ms", None)
+        ages[inp.name] = _ages(p, header, f"{inp.name}_age_ms", tick_t, t, src_rows, have, extra)
+    reference: dict[str, np.ndarray] = {}
+    for ref_name in b.reference:
+        block = blocks.pop("ref:" + ref_name, None)
+        if block is not None:
+            held = _hold_block(block, t, tick_t, aligned)
+            reference[ref_name] = (held[0][:, 0] if held is not None
+                                   else np.full(n_ticks, np.nan, dtype=np.float32))
+    return Trace(rate, tick_t, values, ages, reference, f"{p.name} ({b.name})", notes)
 
 
-def _shown(node: object) -> str:
-    """A YAML value as the message quotes it."""
-    if isinstance(node, Scalar):
-        return repr(node.value) if isinstance(node.value, str) else str(node.value)
-    return "a list" if isinstance(node, Seq) else "a mapping"
+def _col(header: list[str], c: int) -> int:
+    return 1 + sum(len(x) + 1 for x in header[:c])
 
 
-def _names(node: object, loc: Loc, what: str) -> list[str]:
-    if node is None:
-        return []
-    if not isinstance(node, Seq):
-        raise SpecError(getattr(node, "loc", loc), f"'{what}' must be a list of column names")
-    return [str(i.value) for i in node.items if isinstance(i, Scalar)]
+def _like(name: str, header: list[str]) -> str:
+    close = difflib.get_close_matches(name, header, n=1, cutoff=0.75)
+    return f" (the header has '{close[0]}')" if close else ""
 
 
-def _source(node: object, loc: Loc, name: str) -> Source:
-    if not isinstance(node, Map):
-        raise SpecError(getattr(node, "loc", loc), f"input '{name}': give {{column: NAME}}, {{columns: [...]}} or {{constant: VALUE}}")
-    src = Source()
-    for key, (k, v) in node.entries.items():
-        if key == "column" and isinstance(v, Scalar):
-            src.columns = [str(v.value)]
-        elif key == "columns":
-            src.columns = _names(v, k.loc, "columns")
-        elif key == "constant" and isinstance(v, Scalar) and isinstance(v.value, (int, float)):
-            src.constant = float(v.value)
-        elif key == "scale" and isinstance(v, Scalar) and isinstance(v.value, (int, float)):
-            src.scale = float(v.value)
-        else:
-            raise SpecError(k.loc, f"input '{name}': bad or unknown key '{key}' (column, columns, constant, scale)")
-    if not src.columns and src.constant is None:
-        raise SpecError(loc, f"input '{name}': no column and no constant")
-    return src
+def _absent(p: Path, spec: ir.Spec, b: Binding, inp: ir.Input, header: list[str], note: Callable[[str], None]) -> None:
+    """Warn when a misspelt or missing column leaves an input absent in a native trace.
+
+    A binding leaves out inputs on purpose (the insoles bind no hip velocity); a native trace
+    that has some of an array's columns, or a column named like an input, was meant to bind it.
+    """
+    if b.name != "native":
+        return
+    cols = native_columns(inp)
+    have = [c for c in cols if c in header]
+    if have:
+        missing = [c for c in cols if c not in header]
+        note(f"{p}:1:1: warning: input '{inp.name}' is absent (never fresh): the header has "
+             f"{len(have)} of its {len(cols)} columns, not {', '.join(missing)}")
+        return
+    taken = {c for i in spec.inputs for c in native_columns(i)} | {b.time} | set(b.reference)
+    candidates = [h for h in header if h not in taken and not h.endswith("_age_ms")]
+    close = difflib.get_close_matches(cols[0], candidates, n=1, cutoff=0.75)
+    if close:
+        note(f"{p}:1:{_col(header, header.index(close[0]))}: warning: input '{inp.name}' is absent (never fresh): "
+             f"no column '{cols[0]}'; the header has '{close[0]}'")
 
 
-def native_binding(spec: ir.Spec, header: list[str]) -> Binding:
-    """The native schema: columns named after the spec's inputs."""
-    inputs: dict[str, Source] = {}
-    for i in spec.inputs:
-        cols = [i.name] if i.size is None else [f"{i.name}_{k}" for k in range(i.size)]
-        if all(c in header for c in cols):
-            inputs[i.name] = Source(cols)
-    ref = {c: c for c in REFERENCE_COLUMNS if c in header}
-    return Binding("native", [], "time_s", inputs, ref)
-
-
-def choose_binding(spec: ir.Spec, header: list[str], binding: str | Path | None) -> Binding:
-    if binding is not None:
-        return load_binding(binding)
-    for path in bundled_bindings():
-        b = load_binding(path)
-        if b.match and all(c in header for c in b.match):
-            return b
-    return native_binding(spec, header)
-
-
-# ---------------------------------------------------------------- CSV reading
-
-
-def _read_csv(path: Path) -> tuple[list[str], dict[str, tuple[np.ndarray, np.ndarray]]]:
-    """Columns as (values, present) arrays; an empty cell is absent, `nan` a NaN value."""
-    try:
-        with path.open(newline="", encoding="utf-8") as fh:
-            rows = list(csv.reader(fh))
-    except (OSError, UnicodeDecodeError, csv.Error) as exc:
-        raise UsageError(f"{path}: cannot read the trace: {exc}") from None
-    if not rows:
-        raise UsageError(f"{path}:1: the trace is empty")
-    header = [h.strip() for h in rows[0]]
-    if len(set(header)) != len(header):
-        raise UsageError(f"{path}:1: duplicate column names in the header")
-    n = len(rows) - 1
-    vals = np.full((n, len(header)), np.nan)
-    present = np.zeros((n, len(header)), dtype=bool)
-    for r, row in enumerate(rows[1:]):
-        if len(row) != len(header):
-            raise UsageError(f"{path}:{r + 2}: {len(row)} cells, but the header has {len(header)}")
-        for c, cell in enumerate(row):
-            cell = cell.strip()
-            if cell == "":
-                continue
-            try:
-                vals[r, c] = float(cell)
-            except ValueError:
-                raise UsageError(f"{path}:{r + 2}: column '{header[c]}': '{cell}' is not a number") from None
-            present[r, c] = True
-    return header, {h: (vals[:, c], present[:, c]) for c, h in enumerate(header)}
+def _row_times(path: Path, b: Binding, block: Block, col: int, max_gap_s: float,
+               note: Callable[[str], None]) -> np.ndarray:
+    """The time of each row: from the column, or by index at the binding's declared rate."""
+    t = block.values[:, 0]
+    if block.present is not None:
+        row = int(np.argmin(block.present)) + 2
+        raise UsageError(f"{path}:{row}:{col}: column '{b.time}' is empty here: every row needs a time")
+    if not np.all(np.isfinite(t)):
+        row = int(np.argmin(np.isfinite(t)))
+        raise UsageError(f"{path}:{row + 2}:{col}: column '{b.time}': time must be a finite number, not {t[row]:g}")
+    if b.rate_hz is not None:
+        by_index: np.ndarray = t[0] + np.arange(len(t)) / b.rate_hz
+        off = np.abs(t - by_index) * b.rate_hz
+        if np.any(off > 1.0 + 1e-6):
+            i = int(np.argmax(off > 1.0 + 1e-6))
+            raise UsageError(f"{path}:{i + 2}:{col}: column '{b.time}' reads {t[i]:g} s, but data row {i + 1} of a "
+                             f"{b.rate_hz:g} Hz recording is at {by_index[i]:g} s: more than one sample apart "
+                             f"(binding {b.name} declares rate_hz: {b.rate_hz:g})")
+        return by_index
+    step = np.diff(t)
+    if np.any(step < 0):
+        i = int(np.argmax(step < 0))
+        raise UsageError(f"{path}:{i + 3}:{col}: time goes back from {t[i]:g} s to {t[i + 1]:g} s")
+    if np.any(step > max_gap_s):
+        i = int(np.argmax(step > max_gap_s))
+        raise UsageError(f"{path}:{i + 3}:{col}: {step[i]:g} s since the row before (from {t[i]:g} s to {t[i + 1]:g} s), "
+                         f"more than the {max_gap_s:g} s a trace may skip: pass a larger max_gap_s "
+                         "(--max-gap SECONDS) to simulate the gap")
+    repeats = int(np.count_nonzero(step == 0))
+    if repeats:
+        i = int(np.argmax(step == 0))
+        rows = "1 row repeats" if repeats == 1 else f"{repeats} rows repeat"
+        note(f"{path}:{i + 3}:{col}: warning: {rows} the time stamp of the row before "
+             f"(the later row wins); declare the recording's rate in a binding "
+             f"(time: {{column: {b.time}, rate_hz: RATE}}) to time rows by index")
+    return t
 
 
 def _hold(sample_t: np.ndarray, tick_t: np.ndarray) -> np.ndarray:
@@ -216,93 +208,53 @@ def _hold(sample_t: np.ndarray, tick_t: np.ndarray) -> np.ndarray:
     return np.searchsorted(sample_t, tick_t + 1e-9, side="right") - 1
 
 
-def _row_times(path: Path, b: Binding, t: np.ndarray) -> np.ndarray:
-    """The time of each row: from the column, or by index at the binding's declared rate."""
-    if not np.all(np.isfinite(t)):
-        row = int(np.argmin(np.isfinite(t))) + 2
-        raise UsageError(f"{path}:{row}: column '{b.time}': time must be a finite number")
-    if b.rate_hz is not None:
-        by_index: np.ndarray = t[0] + np.arange(len(t)) / b.rate_hz
-        off = np.abs(t - by_index) * b.rate_hz
-        if np.any(off > 1.0 + 1e-6):
-            i = int(np.argmax(off > 1.0 + 1e-6))
-            raise UsageError(f"{path}:{i + 2}: column '{b.time}' reads {t[i]:g} s, but data row {i + 1} of a "
-                             f"{b.rate_hz:g} Hz recording is at {by_index[i]:g} s: more than one sample apart "
-                             f"(binding {b.name} declares rate_hz: {b.rate_hz:g})")
-        return by_index
-    step = np.diff(t)
-    if np.any(step < 0):
-        i = int(np.argmax(step < 0))
-        raise UsageError(f"{path}:{i + 3}: time goes back from {t[i]:g} s to {t[i + 1]:g} s")
-    repeats = int(np.count_nonzero(step == 0))
-    if repeats:
-        i = int(np.argmax(step == 0))
-        rows = "1 row repeats" if repeats == 1 else f"{repeats} rows repeat"
-        _warn(f"{path}:{i + 3}: warning: {rows} the time stamp of the row before "
-              f"(the later row wins); declare the recording's rate in a binding "
-              f"(time: {{column: {b.time}, rate_hz: RATE}}) to time rows by index")
-    return t
+def _hold_block(block: Block, t: np.ndarray, tick_t: np.ndarray,
+                aligned: bool) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None] | None:
+    """Sample-and-hold of a block at the ticks: (values, source row per tick, tick has a sample).
+
+    None when no row has a value. A block that is already one full row per tick is returned
+    as it is (no copy; source rows and `have` None mean row k is tick k).
+    """
+    if block.present is None and aligned:
+        return block.values, None, None
+    rows = np.arange(len(t)) if block.present is None else np.flatnonzero(block.present)
+    if len(rows) == 0:
+        return None
+    idx = _hold(t[rows], tick_t)
+    have = idx >= 0
+    src_rows = rows[np.where(have, idx, 0)]
+    v = block.values[src_rows]
+    v[~have] = np.nan
+    return v, src_rows, have
 
 
-def _warn(message: str) -> None:
-    print(message, file=sys.stderr)
+def _ages(path: Path, header: list[str], age_col: str, tick_t: np.ndarray, t: np.ndarray,
+          src_rows: np.ndarray | None, have: np.ndarray | None, extra: Block | None) -> np.ndarray:
+    """Age in ms at each tick: time since the held row, plus that row's `<input>_age_ms`.
 
-
-def load_trace(spec: ir.Spec, path: str | Path, binding: str | Path | None = None) -> Trace:
-    """Read a CSV recording and resample it to the spec's rate."""
-    p = Path(path)
-    header, cols = _read_csv(p)
-    b = choose_binding(spec, header, binding)
-    if b.time not in cols:
-        raise UsageError(f"{p}:1: no time column '{b.time}' (binding: {b.name})")
-    t, t_ok = cols[b.time]
-    if not t_ok.all():
-        raise UsageError(f"{p}:{int(np.argmin(t_ok)) + 2}: empty time cell")
-    if len(t) == 0:
-        raise UsageError(f"{p}:2: the trace has no rows")
-    t = _row_times(p, b, t)
-    names = {i.name for i in spec.inputs}
-    for name, bound in b.inputs.items():
-        if name not in names:
-            raise UsageError(f"{b.file or p}: binding names '{name}', which is not an input of {spec.name}")
-        for c in bound.columns:
-            if c not in cols:
-                raise UsageError(f"{p}:1: binding {b.name} needs column '{c}' for input '{name}'")
-    rate = spec.rate_hz
-    n_ticks = math.floor((t[-1] - t[0]) * rate + 1e-6) + 1
-    tick_t = t[0] + np.arange(n_ticks) / rate
-    values, ages = empty_inputs(spec, n_ticks)
-    for inp in spec.inputs:
-        src = b.inputs.get(inp.name)
-        if src is None:
-            continue
-        if src.constant is not None:
-            values[inp.name][...] = src.constant
-            ages[inp.name][:] = 0
-            continue
-        data = np.stack([cols[c][0] for c in src.columns], axis=1) * src.scale
-        ok = np.all(np.stack([cols[c][1] for c in src.columns], axis=1), axis=1)
-        rows = np.flatnonzero(ok)
-        idx = _hold(t[rows], tick_t)
-        have = idx >= 0
-        src_rows = rows[np.where(have, idx, 0)]
-        v = data[src_rows]
-        v[~have] = np.nan
-        values[inp.name][...] = v.reshape(values[inp.name].shape)
-        age = np.rint((tick_t - t[src_rows]) * 1000.0)
-        if f"{inp.name}_age_ms" in cols:
-            age = age + np.nan_to_num(cols[f"{inp.name}_age_ms"][0][src_rows], nan=NEVER_MS)
-        age = np.clip(age, 0, NEVER_MS)
+    The sum is rounded to the nearest ms (halves to even); an empty age cell adds nothing; `nan`
+    or `inf` is an unknown age (never fresh); a negative age is an error.
+    """
+    n_ticks = len(tick_t)
+    if src_rows is None and extra is None:
+        return np.zeros(n_ticks, dtype=np.uint32)
+    ms = np.zeros(n_ticks) if src_rows is None else (tick_t - t[src_rows]) * 1000.0
+    if extra is not None:
+        a = extra.values[:, 0]
+        if extra.present is not None:
+            a = np.where(extra.present, a, 0.0)
+        neg = a < 0
+        if np.any(neg):
+            r = int(np.argmax(neg))
+            raise UsageError(f"{path}:{r + 2}:{_col(header, header.index(age_col))}: column '{age_col}': "
+                             f"an age cannot be negative ({a[r]:g} ms)")
+        ms = ms + (a if src_rows is None else a[src_rows])
+    with np.errstate(invalid="ignore"):
+        age = np.rint(np.nan_to_num(ms, nan=np.inf))
+    age = np.minimum(age, NEVER_MS)
+    if have is not None:
         age[~have] = NEVER_MS
-        ages[inp.name] = age.astype(np.uint32)
-    reference: dict[str, np.ndarray] = {}
-    for ref_name, col in b.reference.items():
-        if col in cols:
-            rv, rok = cols[col]
-            rows = np.flatnonzero(rok)
-            idx = _hold(t[rows], tick_t)
-            reference[ref_name] = np.where(idx >= 0, rv[rows[np.maximum(idx, 0)]], np.nan)
-    return Trace(rate, tick_t, values, ages, reference, f"{p.name} ({b.name})")
+    return age.astype(np.uint32)
 
 
 def write_trace(spec: ir.Spec, trace: Trace, path: str | Path) -> None:
