@@ -43,7 +43,7 @@ def edit(old: str, new: str) -> str:
 
 # (id, spec text, text the error must point at, the whole message: the only one)
 CASES = [
-    ("yaml_syntax", edit("states: [a, b]", "states: [a, b"), "transitions|:", "YAML syntax error: expected ',' or ']', but got ':'"),
+    ("yaml_syntax", edit("states: [a, b]", "states: [a, b"), "transitions|:", "YAML syntax error: did not find expected ',' or ']'"),
     ("missing_version", BASE.replace("gaitspec: 1\n", ""), "", "missing version key 'gaitspec: 1' at the top"),
     ("wrong_version", edit("gaitspec: 1", "gaitspec: 7"), "7", "unsupported spec format 7 (this gaitspec reads 1)"),
     ("unknown_top_key", BASE + "extras: 1\n", "extras", "unknown key 'extras' in the spec (expected one of: doc, gaitspec, inputs, invariants, machines, name, outputs, params, rate_hz, real, safety, signals)"),

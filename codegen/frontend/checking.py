@@ -48,12 +48,27 @@ class Checker:
         return SpecError(self.at(node.pos), msg)
 
     def depth(self, e: ir.Expr) -> int:
-        known = self.depths.get(id(e))
-        if known is not None and known[0] is e:
-            return known[1]
-        d = 1 + max((self.depth(c) for c in ir.children(e)), default=0)
-        self.depths[id(e)] = (e, d)
-        return d
+        """The depth of a lowered expression, remembering that of every node (no recursion)."""
+        memo = self.depths
+
+        def known(n: ir.Expr) -> int | None:
+            hit = memo.get(id(n))
+            return hit[1] if hit is not None and hit[0] is n else None
+
+        stack = [e]
+        while stack:
+            n = stack[-1]
+            if known(n) is not None:
+                stack.pop()
+                continue
+            kids = ir.children(n)
+            missing = [c for c in kids if known(c) is None]
+            if missing:
+                stack.extend(missing)
+                continue
+            memo[id(n)] = (n, 1 + max((known(c) or 0 for c in kids), default=0))
+            stack.pop()
+        return known(e) or 0
 
     def check(self, node: Ast) -> Typed:
         """Check `node` and refuse it as soon as what it lowers to nests too deeply: the

@@ -31,8 +31,8 @@ def input_decl(ctx: Context, name: str, key: Scalar, node: Node, index: int) -> 
         if not isinstance(sh, Seq) or len(sh.items) != 1:
             raise SpecError(sh.loc, "shape must be a one-element list such as [8]")
         n = number(sh.items[0], "array length", sh.loc, ctx.real)
-        if n != int(n) or not (1 <= n <= 256):
-            raise SpecError(sh.items[0].loc, "array length must be an integer from 1 to 256")
+        if n != int(n) or not (1 <= n <= ctx.limits.array):
+            raise SpecError(sh.items[0].loc, f"array length must be an integer from 1 to {ctx.limits.array} (the limit)")
         size = int(n)
     fresh = m.get("fresh_ms")
     if fresh is None:

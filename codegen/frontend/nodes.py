@@ -49,22 +49,32 @@ def scalar(node: Node | None, what: str, loc: Loc) -> Scalar:
 def number(node: Node | None, what: str, loc: Loc, real: str = "float64") -> float:
     """A finite number, representable in the spec's arithmetic `real`."""
     s = scalar(node, what, loc)
+    reading = s.yaml_reading()
     if isinstance(s.value, bool) or not isinstance(s.value, (int, float)):
-        reading = s.yaml_reading()
-        if reading:
+        if reading is None:
+            raise SpecError(s.loc, f"{what} must be a number, not '{s.raw if s.plain else s.value}'")
+        if isinstance(s.value, str) and _in_range(float(s.value), real):
             raise SpecError(s.loc, f"{what} must be a number: {reading}")
-        raise SpecError(s.loc, f"{what} must be a number, not '{s.raw if s.plain else s.value}'")
-    v = float(s.value)
+        if isinstance(s.value, bool):
+            raise SpecError(s.loc, f"{what} must be a number, but YAML 1.1 reads unquoted {s.raw} as the boolean "
+                                   f"{str(s.value).lower()}")
+        v = float(str(s.value))  # too large as well as read as text: the range is the message
+    else:
+        v = float(s.value)
     if math.isnan(v):
         raise SpecError(s.loc, f"{what} must not be NaN")
-    if math.isinf(v) and s.raw.lower().lstrip("+-") not in (".inf",):
-        raise SpecError(s.loc, f"{what} {s.raw} is beyond the range of a 64-bit float")
-    if math.isinf(v):
+    if math.isinf(v) and s.raw.lower().lstrip("+-") == ".inf":
         raise SpecError(s.loc, f"{what} must be finite")
+    if math.isinf(v):
+        raise SpecError(s.loc, f"{what} {s.raw} is beyond the range of a 64-bit float")
     if not finite_in(real, v):
         raise SpecError(s.loc, f"{what} {s.raw} is beyond the float32 range of this spec "
                                f"(largest magnitude {FLOAT32_MAX:.7g}; or give 'real: float64')")
     return v
+
+
+def _in_range(v: float, real: str) -> bool:
+    return not math.isinf(v) and finite_in(real, v)
 
 
 def text(node: Node | None, what: str, loc: Loc) -> str:
