@@ -14,9 +14,9 @@ inputs:
   emg: {message: Emg, signal: Envelope}
   enable: {message: Enable, signal: Enable}
 drives:
-  left: {protocol: ak_mit, output: tau_l, motor_id: 1, command: AK_Cmd_1, reply: AK_Reply,
+  left: {protocol: ak_mit, output: tau_l, motor_id: 1, command: AK_Cmd_1, reply: AK_Reply, position: P_1,
          p_range: [-12.5, 12.5], v_range: [-50, 50], t_range: [-18, 18]}
-  right: {protocol: ak_mit, output: tau_r, motor_id: 2, command: AK_Cmd_2, reply: AK_Reply,
+  right: {protocol: ak_mit, output: tau_r, motor_id: 2, command: AK_Cmd_2, reply: AK_Reply, position: P_2,
           p_range: [-12.5, 12.5], v_range: [-50, 50], t_range: [-18, 18]}
 status: {message: Status, machine: gait, gait_state: GaitState, fault_bits: FaultBits, tick: Tick, spec_hash: SpecHash}
 heartbeat: {message: Heartbeat, state: State, tick: Tick}
