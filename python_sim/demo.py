@@ -15,7 +15,7 @@ from gaitspec.sim.evaluation.summary import summarize
 from gaitspec.sim.traces.runner import run_python
 from gaitspec.sim.traces.trace import RunResult, Trace
 from gaitspec.sim.traces.tracefile import bundled_recording, load_trace
-from gaitspec.sim.variants.study import compare_variants
+from gaitspec.sim.variants.report import compare_variants, verifier_peak_rates
 from gaitspec.specs import bundled
 
 REPORT_RECORD = "gaitpdb_GaCo02_01.csv"
@@ -93,7 +93,8 @@ def run_demo(out_dir: Path, backend_check: bool = True, report: bool = True,
     if backend_check:
         status = cross_check_c(spec, runs)
     if report:
-        path = compare_variants(spec, traces[REPORT_RECORD], out_dir / "variants")
+        path = compare_variants(spec, traces[REPORT_RECORD], out_dir / "variants",
+                                peak_rates=verifier_peak_rates(), overrides=overrides)
         table = path.read_text(encoding="utf-8").split("\n\nDefinitions")[0]
         print(f"\nTransition-smoothing variants on {REPORT_RECORD} (foot sensors):")
         print("\n".join(table.splitlines()[4:]))

@@ -5,7 +5,6 @@ from __future__ import annotations
 import io
 import json
 import math
-from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -15,10 +14,12 @@ from gaitspec import ir
 from gaitspec.sim.progress import Progress
 from gaitspec.sim.traces.trace import Trace
 from gaitspec.sim.traces.tracefile import bundled_recording, load_trace
+from gaitspec.sim.variants import report as R
 from gaitspec.sim.variants import study as V
+from gaitspec.verify import ramp_bounds
 
 # Peak slope and peak second derivative of each ramp shape on [0, 1] (s', s'' maxima), the
-# analytic values the CasADi bound must reproduce; used when the verifier is not installed.
+# analytic values the CasADi bound must reproduce.
 SHAPE_PEAKS = {
     "linear": (1.0, math.inf),
     "smoothstep": (1.5, 6.0),
@@ -30,20 +31,9 @@ TOL = 1e-3  # relative slack for float32 rounding of the ramped factor
 FS = {"framework": "foot_sensors", "fsr_on": 60.0, "fsr_off": 30.0, "debounce_ms": 80.0}
 
 
-def analytic_peak_rates(shape: str, dT: float, T_s: float) -> tuple[float, float]:
-    c1, c2 = SHAPE_PEAKS[shape]
-    return c1 * dT / T_s, c2 * dT / T_s**2
-
-
 @pytest.fixture(scope="module")
-def provider() -> Iterator[V.PeakRates]:
-    real = V._load_peak_rates()
-    if real is not None:
-        yield real
-        return
-    with pytest.MonkeyPatch.context() as mp:
-        mp.setattr(V, "_load_peak_rates", lambda: analytic_peak_rates)
-        yield analytic_peak_rates
+def table() -> V.PeakRateTable:
+    return R.verifier_peak_rates()
 
 
 @pytest.fixture(scope="module")
@@ -52,10 +42,10 @@ def walk(default_spec: ir.Spec) -> Trace:
 
 
 @pytest.fixture(scope="module")
-def rows(default_spec: ir.Spec, walk: Trace, provider: V.PeakRates) -> dict[str, V.VariantRow]:
+def rows(default_spec: ir.Spec, walk: Trace, table: V.PeakRateTable) -> dict[str, V.VariantRow]:
     vs = V.default_variants()
     runs = V.run_variants(default_spec, walk, vs, FS, progress=False)
-    return {r.name: r for r in V.variant_rows(default_spec, walk, runs, vs, FS)}
+    return {r.name: r for r in V.variant_rows(default_spec, walk, runs, vs, FS, peak_rates=table)}
 
 
 def test_metrics_by_hand() -> None:
@@ -130,24 +120,28 @@ def test_asymmetric_and_single_stance_factor(rows: dict[str, V.VariantRow]) -> N
     assert rows["instant, k_single 1.0"].k_single == 1.0 and rows["instant"].k_single == 0.5
 
 
-def test_report(default_spec: ir.Spec, walk: Trace, tmp_path: Path, provider: V.PeakRates) -> None:
+def test_report(default_spec: ir.Spec, walk: Trace, tmp_path: Path, table: V.PeakRateTable) -> None:
     vs = (V.Variant("instant"), V.Variant("minjerk 100 ms", "minjerk", 100.0, 100.0),
           V.Variant("smoothstep 50 ms", "smoothstep", 50.0, 50.0),
           V.Variant("minjerk on 150 / off 50 ms", "minjerk", 150.0, 50.0),
           V.Variant("instant, k_single 1.0", k_single=1.0))
-    report = V.compare_variants(default_spec, walk.slice(0, 1000), tmp_path / "fs", FS,
-                                variants=vs, progress=False)
+    report = R.compare_variants(default_spec, walk.slice(0, 1000), tmp_path / "fs", FS, peak_rates=table,
+                                overrides={"k_myo": "12"}, variants=vs, progress=False)
     text = report.read_text(encoding="utf-8")
-    assert "| minjerk 100 ms |" in text and "CasADi" in text
+    assert "| minjerk 100 ms |" in text and "Analytic bounds: from gaitspec.verify.ramp_bounds (CasADi)" in text
+    assert "parameter overrides: --set k_myo=12, framework=foot_sensors" in text
     for png in ("fig1.png", "overlay_shapes.png", "overlay_durations.png", "overlay_k_single.png", "tradeoff.png"):
         assert (tmp_path / "fs" / png).stat().st_size > 5000
         assert f"]({png})" in text
     data = json.loads((tmp_path / "fs" / "variants.json").read_text(encoding="utf-8"))
     assert [r["name"] for r in data["rows"]] == [v.name for v in vs]
     hips = load_trace(default_spec, bundled_recording("gaitprint_healthy_middle.csv")).slice(0, 800)
-    report = V.compare_variants(default_spec, hips, tmp_path / "av", {"framework": "actuators_velocity"},
-                                variants=vs[:2], progress=False)
-    assert (tmp_path / "av" / "fig1.png").exists() and "actuators_velocity" in report.read_text(encoding="utf-8")
+    report = R.compare_variants(default_spec, hips, tmp_path / "av", {"framework": "actuators_velocity"},
+                                peak_rates=None, variants=vs[:2], progress=False)
+    text = report.read_text(encoding="utf-8")
+    assert (tmp_path / "av" / "fig1.png").exists() and "actuators_velocity" in text
+    assert "Analytic bounds: none given" in text and "| minjerk 100 ms | " in text
+    assert json.loads((tmp_path / "av" / "variants.json").read_text())["rows"][1]["rate_bound"] is None
 
 
 def test_progress_bar() -> None:
@@ -162,10 +156,12 @@ def test_progress_bar() -> None:
     assert quiet.getvalue() == ""
 
 
-def test_casadi_bounds_match_the_analytic_peaks() -> None:
-    # Imported directly: the module fixture above may have replaced the loader for this module.
-    ramp_bounds = pytest.importorskip("gaitspec.verify.ramp_bounds", reason="the verifier's ramp bounds are not installed")
+def test_casadi_bounds_match_the_analytic_peaks(table: V.PeakRateTable) -> None:
     for shape, (c1, c2) in SHAPE_PEAKS.items():
+        f1, f2 = table.factors[shape]
+        assert f1 == pytest.approx(c1, rel=1e-6), shape
+        # the raised cosine is the generated code's sine polynomial: its curvature is close, not exact
+        assert f2 == pytest.approx(c2, rel=1e-3) if math.isfinite(c2) else math.isinf(f2), shape
         rate, acc = ramp_bounds.peak_rates(shape, 3.0, 0.1)
         assert rate == pytest.approx(c1 * 3.0 / 0.1, rel=1e-3)
         assert acc == pytest.approx(c2 * 3.0 / 0.01, rel=1e-3) if math.isfinite(c2) else math.isinf(acc)

@@ -16,11 +16,14 @@ import pytest
 import z3
 
 from gaitspec.cli import main as cli_main
+from gaitspec.cli_common import replay_runners
 from gaitspec.frontend import load_spec
 from gaitspec.ir import Ty
+from gaitspec.sim.traces.runner import run_python
+from gaitspec.sim.traces.trace import RunResult, make_trace
 from gaitspec.verify import ramp_bounds
 from gaitspec.verify.arith import FloatArith, LazyFloatArith
-from gaitspec.verify.cex import Witness, csv_columns, replay_python, stale_age
+from gaitspec.verify.cex import Witness, csv_columns, stale_age
 from gaitspec.verify.deps import relevance
 from gaitspec.verify.encode import System
 from gaitspec.verify.report import Report
@@ -30,6 +33,11 @@ from .conftest import DEFAULT_SPEC, ROOT
 
 SPECS = ROOT / "tests" / "specs"
 DEFECTS = SPECS / "defects"
+
+
+def replay_python(w: Witness) -> RunResult:
+    """The reference model over a witness's columns (no CSV in between)."""
+    return run_python(w.spec, make_trace(w.spec, w.trace_columns()), dict(w.params))
 
 
 def _have_c() -> bool:
@@ -148,7 +156,7 @@ def test_encoding_computes_what_the_reference_model_computes(path: Path) -> None
 
 @pytest.fixture(scope="module")
 def default_report(tmp_path_factory: pytest.TempPathFactory) -> Report:
-    return verify(load_spec(DEFAULT_SPEC), out_dir=tmp_path_factory.mktemp("cex"))
+    return verify(load_spec(DEFAULT_SPEC), out_dir=tmp_path_factory.mktemp("cex"), runners=replay_runners(False))
 
 
 def test_default_spec_verifies_clean(default_report: Report) -> None:
@@ -184,7 +192,7 @@ def test_hip_sensors_only_matter_in_the_actuators_velocity_framework() -> None:
 
 
 def test_small_base_verifies_clean() -> None:
-    rep = verify(load_spec(SPECS / "small_base.yaml"))
+    rep = verify(load_spec(SPECS / "small_base.yaml"), runners=replay_runners(False))
     assert rep.status == 0, rep.to_text()
     rate = next(r for r in rep.results if r.prop == "torque_rate")
     assert rate.verdict == "proved" and rate.data["configs"][0]["peak_rate"] == pytest.approx(10.0)
@@ -204,7 +212,7 @@ DEFECT_VERDICTS = {
 def test_defect_gets_its_verdict_and_a_replaying_counterexample(name: str, tmp_path: Path) -> None:
     spec = load_spec(DEFECTS / f"{name}.yaml")
     use_c = _have_c()
-    rep = verify(spec, out_dir=tmp_path, replay_c=use_c)
+    rep = verify(spec, out_dir=tmp_path, runners=replay_runners(use_c))
     assert rep.status == 1
     prop, verdict = DEFECT_VERDICTS[name]
     failed = rep.failed()
@@ -216,7 +224,7 @@ def test_defect_gets_its_verdict_and_a_replaying_counterexample(name: str, tmp_p
     assert r.witness is not None and r.trace, rep.to_text()
     assert r.replayed.startswith("confirmed"), r.replayed
     if use_c:
-        assert "c: " in r.replayed and "C not run" not in r.replayed, r.replayed
+        assert "c: " in r.replayed and "c not run" not in r.replayed, r.replayed
     csv_path = Path(r.trace)
     assert csv_path.read_text().splitlines()[0].split(",") == csv_columns(spec)
     assert json.loads(csv_path.with_suffix(".params.json").read_text())["set"] == r.witness.set_args()
@@ -224,7 +232,7 @@ def test_defect_gets_its_verdict_and_a_replaying_counterexample(name: str, tmp_p
 
 def test_cli_simulate_replays_the_invariant_counterexample(tmp_path: Path) -> None:
     path = DEFECTS / "invariant.yaml"
-    rep = verify(load_spec(path), out_dir=tmp_path, only=("invariant",))
+    rep = verify(load_spec(path), out_dir=tmp_path, only=("invariant",), runners=replay_runners(False))
     r = rep.failed()[0]
     args = ["simulate", str(path), "--trace", r.trace]
     for s in r.witness.set_args() if r.witness else []:
@@ -233,14 +241,51 @@ def test_cli_simulate_replays_the_invariant_counterexample(tmp_path: Path) -> No
 
 
 def test_run_verify_json_and_status(tmp_path: Path) -> None:
-    status, text = run_verify(load_spec(DEFECTS / "ramp_too_steep.yaml"), True, out_dir=tmp_path, replay_c=False)
+    status, text = run_verify(load_spec(DEFECTS / "ramp_too_steep.yaml"), True, out_dir=tmp_path,
+                              runners=replay_runners(False))
     doc = json.loads(text)
     assert status == 1 and doc["status"] == 1
     rate = next(r for r in doc["results"] if r["property"] == "torque_rate")
     assert rate["verdict"] == "violated" and rate["data"]["worst"]["peak_rate"] == pytest.approx(10.0)
     assert any(s.startswith("ramp_ms=") for s in rate["set"])
-    status, text = run_verify(load_spec(SPECS / "small_base.yaml"), False, out_dir=None, replay_c=False)
+    status, text = run_verify(load_spec(SPECS / "small_base.yaml"), False, out_dir=None, runners=replay_runners(False))
     assert status == 0 and "all properties hold" in text
+
+
+def test_a_counterexample_replays_in_the_runners_given(tmp_path: Path) -> None:
+    """The verifier runs no simulator of its own: what replays is what it is handed."""
+    calls: list[tuple[str, Path]] = []
+
+    def runner(name: str, real: Any) -> Any:
+        def run(spec: Any, csv_path: Path, params: Any) -> Any:
+            calls.append((name, csv_path))
+            return real(spec, csv_path, params)
+        return run
+
+    real = replay_runners(False)["python"]
+
+    def broken(spec: Any, csv_path: Path, params: Any) -> Any:
+        raise RuntimeError("no compiler here")
+
+    rep = verify(load_spec(DEFECTS / "invariant.yaml"), out_dir=tmp_path, only=("invariant",),
+                 runners={"python": runner("python", real), "other": broken})
+    r = rep.failed()[0]
+    assert r.verdict == "violated" and r.replayed.startswith("confirmed; python: "), r.replayed
+    assert "other not run (RuntimeError: no compiler here)" in r.replayed
+    assert calls == [("python", Path(r.trace))]
+    # With no runner the counterexample is still written, and the report says it was not replayed.
+    rep = verify(load_spec(DEFECTS / "invariant.yaml"), out_dir=tmp_path / "none", only=("invariant",))
+    assert rep.failed()[0].replayed == "not replayed (no runner given)" and Path(rep.failed()[0].trace).exists()
+
+
+def test_a_spec_without_safety_section_has_fault_safety_not_applicable(tmp_path: Path) -> None:
+    text = (SPECS / "small_base.yaml").read_text()
+    no_safety = tmp_path / "no_safety.yaml"
+    no_safety.write_text(text.split("\nsafety:")[0] + "\n")
+    rep = verify(load_spec(no_safety), runners=replay_runners(False), only=("fault_safety", "torque_rate"))
+    verdicts = {r.prop: r.verdict for r in rep.results}
+    assert verdicts == {"fault_safety": "n/a", "torque_rate": "n/a"} and rep.status == 0, rep.to_text()
+    assert cli_main(["verify", str(no_safety), "--no-c", "-o", str(tmp_path / "cex")]) == 0
 
 
 # ------------------------------------------------------------------ ramp bounds (CasADi)

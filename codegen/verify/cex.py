@@ -57,7 +57,7 @@ class Witness:
         return path, side
 
     def trace_columns(self) -> dict[str, np.ndarray]:
-        """The columns as `gaitspec.sim.trace.make_trace` takes them."""
+        """The input columns as arrays by input name (array inputs as ticks x elements), ages included."""
         out: dict[str, np.ndarray] = {}
         for i in self.spec.inputs:
             if i.size is None:
@@ -223,14 +223,3 @@ def _find_f32(p: ir.Param, real: str, pred: Any) -> float | None:
             a = mid
     return _in_range(p, val(b), real)
 
-
-# ------------------------------------------------------------------ replay
-
-
-def replay_python(w: Witness) -> Any:
-    """Run the reference model over the witness (a `gaitspec.sim.trace.RunResult`)."""
-    from gaitspec.sim.traces.runner import run_python
-    from gaitspec.sim.traces.trace import make_trace
-
-    trace = make_trace(w.spec, w.trace_columns())
-    return run_python(w.spec, trace, dict(w.params))

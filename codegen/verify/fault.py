@@ -54,7 +54,8 @@ def check_safety(spec: ir.Spec, depth: int, budget: Budget, deadline: float) -> 
     label = make_arith("float", spec.real).label
     base: dict[str, Any] = dict(prop="fault_safety", name="fault safety", arithmetic=label)
     if spec.fault_bound_ms is None:
-        return PropertyResult(**base, verdict="unknown", method="not checked",
+        # `safety` is optional: without a bound there is nothing to prove (as for max_rate).
+        return PropertyResult(**base, verdict="n/a", method="not checked",
                               detail="the spec declares no safety.fault_bound_ms", seconds=time.monotonic() - t0)
     n = bound_ticks(spec)
     limit = n + 1

@@ -2,7 +2,7 @@
 
 A ramp moves an output by dT over T seconds along a shape s -> sh(s) on [0, 1], so
 d tau/dt = dT/T * sh'(s) and d2 tau/dt2 = dT/T^2 * sh''(s). The shapes are the polynomials the
-generated code evaluates (the raised cosine as its sine polynomial, backends/common.py).
+generated code evaluates (the raised cosine as its sine polynomial, gaitspec.semantics).
 CasADi differentiates them symbolically; the peak of |sh'| (and |sh''|) on [0, 1] is located on
 a grid and polished by Newton steps on the next derivative. A shape whose slope is not zero at
 an end (linear) has a kink there: its second derivative is an impulse, reported as infinite.
@@ -98,6 +98,11 @@ def peak_rates(shape: str, dT: float, T_s: float) -> tuple[float, float]:
         return math.inf, math.inf
     rate, second = shape_factors(shape)
     return rate * abs(dT) / T_s, second * abs(dT) / (T_s * T_s)
+
+
+def peak_rate_factors() -> dict[str, tuple[float, float]]:
+    """(max |sh'|, max |sh''|) of every ramp shape: the table the variant study is given."""
+    return {sh: shape_factors(sh) for sh in SHAPES}
 
 
 def known_peak_factors() -> dict[str, tuple[float, float]]:

@@ -1,56 +1,57 @@
-"""Replaying counterexamples: the trace CSV through the simulator's reader, into the Python
-reference model and (when a C compiler is there) the generated C, and checking that the
-violation the solver claimed is what they compute."""
+"""Replaying counterexamples: the witness CSV through runners the caller gives (the command line
+gives the simulator's reader with the Python reference model and, when asked, the generated C),
+and checking that the violation the solver claimed is what they compute.
+
+The verifier sits below the simulator: it never imports it. A runner is any callable that reads
+the trace CSV it is given, runs the spec over it with the given parameters and returns per-tick
+`outputs`, `states` (state indices) and the `violated` invariants, as the simulator's
+`RunResult` has them.
+"""
 
 from __future__ import annotations
 
 import copy
 import tempfile
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Protocol
 
 import numpy as np
 
 from .. import ir
-from .cex import Witness
+from .cex import ParamValue, Witness
 from .report import PropertyResult
 
 
-def load(w: Witness, csv_path: Path | None) -> Any:
-    """The witness as a Trace, read back from its CSV by the simulator when there is one."""
-    from gaitspec.sim.traces.trace import make_trace
+class RunOutcome(Protocol):
+    """What a runner returns (the simulator's RunResult has these fields)."""
 
-    if csv_path is not None:
-        try:
-            from gaitspec.sim.traces.tracefile import load_trace
-        except ImportError:  # the reader is another module's job; fall back to the columns
-            return make_trace(w.spec, w.trace_columns())
-        return load_trace(w.spec, csv_path)
-    return make_trace(w.spec, w.trace_columns())
+    outputs: dict[str, np.ndarray]
+    states: dict[str, np.ndarray]
+    violated: list[tuple[int, str]]
 
 
-def run(w: Witness, csv_path: Path | None, spec: ir.Spec | None = None, use_c: bool = False) -> dict[str, Any]:
-    """{'python': RunResult, 'c': RunResult} (C only when asked for and buildable)."""
-    from gaitspec.sim.traces.runner import run_python
+# (spec, trace CSV, parameter values) -> the run
+Runner = Callable[[ir.Spec, Path, Mapping[str, ParamValue]], RunOutcome]
+# Who replays: 'python' first (the reference), then e.g. 'c'. A runner other than the first may
+# be unable to run (no compiler): that is said, and the reference's verdict stands.
+Runners = Mapping[str, Runner]
 
+
+def run(w: Witness, csv_path: Path, runners: Runners, spec: ir.Spec | None = None,
+        names: Sequence[str] | None = None) -> dict[str, RunOutcome]:
+    """{name: run} for the runners named (default: all), each on the witness CSV."""
     sp = spec or w.spec
-    trace = load(w, csv_path)
-    out = {"python": run_python(sp, trace, dict(w.params))}
-    if use_c:
-        from gaitspec.sim.native.cbridge import run_c
-
-        out["c"] = run_c(sp, trace, dict(w.params))
-    return out
+    return {n: runners[n](sp, csv_path, dict(w.params)) for n in (names or list(runners))}
 
 
-def run_c_or_reason(w: Witness, csv_path: Path) -> tuple[Any, str]:
-    """The generated C's run, or why it could not be built or run."""
+def run_or_reason(runner: Runner, w: Witness, csv_path: Path) -> tuple[RunOutcome | None, str]:
+    """A secondary runner's run, or why it could not run."""
     try:
-        from gaitspec.sim.native.cbridge import run_c
-
-        return run_c(w.spec, load(w, csv_path), dict(w.params)), ""
-    except Exception as exc:  # no compiler, no cffi: the Python verdict stands, the gap is said
-        return None, f"C not run ({type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''})"
+        return runner(w.spec, csv_path, dict(w.params)), ""
+    except Exception as exc:  # no compiler, no cffi: the reference's verdict stands, the gap is said
+        first = str(exc).splitlines()[0] if str(exc) else ""
+        return None, f"not run ({type(exc).__name__}: {first})"
 
 
 def _invalid(w: Witness, i: ir.Input, k: int) -> bool:
@@ -64,7 +65,7 @@ def _invalid(w: Witness, i: ir.Input, k: int) -> bool:
     return any(not (lo <= real(w.columns[n][k]) <= hi) for n in names)
 
 
-def confirm(r: PropertyResult, runs: dict[str, Any]) -> tuple[bool, str]:
+def confirm(r: PropertyResult, runs: Mapping[str, RunOutcome]) -> tuple[bool, str]:
     """Whether every run shows the violation, and what it shows."""
     msgs: list[str] = []
     ok_all = True
@@ -75,7 +76,7 @@ def confirm(r: PropertyResult, runs: dict[str, Any]) -> tuple[bool, str]:
     return ok_all, "; ".join(msgs)
 
 
-def _confirm_one(r: PropertyResult, res: Any) -> tuple[bool, str]:
+def _confirm_one(r: PropertyResult, res: RunOutcome) -> tuple[bool, str]:
     w = r.witness
     assert w is not None
     spec = w.spec
@@ -126,8 +127,11 @@ def swapped(spec: ir.Spec, machine: str, first: int, second: int) -> ir.Spec:
     return sp
 
 
-def check(r: PropertyResult, out_dir: Path | None, use_c: bool) -> None:
-    """Write the counterexample (if any), replay it and record what the replay showed."""
+def check(r: PropertyResult, out_dir: Path | None, runners: Runners) -> None:
+    """Write the counterexample (if any), replay it and record what the replay showed.
+
+    The first runner is the reference: a counterexample it does not reproduce is never reported
+    as a violation. With no runners the counterexample is written but not replayed, and says so."""
     w = r.witness
     if w is None or r.verdict != "violated":
         return
@@ -137,23 +141,29 @@ def check(r: PropertyResult, out_dir: Path | None, use_c: bool) -> None:
         path, _ = w.write(base / fname)
         if out_dir is not None:
             r.trace = str(path)
+        if not runners:
+            r.replayed = "not replayed (no runner given)"
+            return
+        reference, *others = list(runners)
         try:
-            runs = run(w, path)
+            runs = run(w, path, runners, names=[reference])
         except Exception as exc:  # a replay that cannot run is reported, not hidden
             r.replayed = f"could not replay: {type(exc).__name__}: {exc}"
             r.verdict = "unknown"
             return
-        c_note = ""
-        if use_c:
-            c_run, c_note = run_c_or_reason(w, path)
-            if c_run is not None:
-                runs["c"] = c_run
+        notes: list[str] = []
+        for name in others:
+            res, why = run_or_reason(runners[name], w, path)
+            if res is not None:
+                runs[name] = res
+            else:
+                notes.append(f"{name} {why}")
         ok, msg = confirm(r, runs)
-        if c_note:
-            msg += f"; {c_note}"
+        if notes:
+            msg += "; " + "; ".join(notes)
         if ok and r.prop == "determinism":
             sw = swapped(w.spec, r.data["machine"], r.data["first"], r.data["second"])
-            alt = run(w, path, spec=sw)["python"]
+            alt = run(w, path, runners, spec=sw, names=[reference])[reference]
             m = next(mm for mm in sw.machines if mm.name == r.data["machine"])
             got = m.states[int(alt.states[m.name][w.ticks - 1])].name
             ok = got == r.data["targets"][1]

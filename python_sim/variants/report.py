@@ -1,9 +1,10 @@
-"""The variant study as a Markdown report with PNG figures and a JSON table."""
+"""The variant study as a Markdown report with PNG figures and a JSON table: runs the study
+(variants.study, the metrics) and draws its figures (variants.plots)."""
 
 from __future__ import annotations
 
 import json
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -16,20 +17,24 @@ from gaitspec.sim.traces.trace import RunResult, Trace
 from gaitspec.sim.variants.plots import plot_fig1, plot_overlay, plot_tradeoff, two_strides
 from gaitspec.sim.variants.study import (
     PAPER,
+    PeakRateTable,
     RunKey,
     Variant,
     VariantRow,
-    _load_peak_rates,
+    default_variants,
     format_variant_table,
     rows_as_dicts,
+    run_variants,
+    variant_rows,
 )
+from gaitspec.verify.ramp_bounds import peak_rate_factors
 
 DEFINITIONS = f"""\
 Definitions (docs/evaluation.md has the details). All metrics start {SETTLE_MS:g} ms into the trace.
 
 - **peak rate**: largest |tau(k) - tau(k-1)| / dt of either leg. **bound**: the analytic peak slope of
   the ramp shape for the largest factor step seen in this run times the largest tau_exo
-  (gaitspec.verify.ramp_bounds, CasADi), plus k_max times the largest rate of tau_exo; `step`: the
+  (the shapes' peak rates: see the source above), plus k_max times the largest rate of tau_exo; `step`: the
   instant switch has no finite bound (one tick carries the whole step).
 - **peak d2**: largest second difference / dt^2; its bound is the shape's peak second derivative (none
   for a linear ramp, whose corners are steps of slope).
@@ -54,9 +59,30 @@ def _pick_ramp(variants: Sequence[Variant]) -> Variant | None:
     return ramps[0] if ramps else None
 
 
+def verifier_peak_rates() -> PeakRateTable:
+    """The ramp shapes' peak rates from the verifier's CasADi derivatives."""
+    return PeakRateTable(peak_rate_factors(), "gaitspec.verify.ramp_bounds (CasADi)")
+
+
+def compare_variants(spec: ir.Spec, trace: Trace, out_dir: str | Path, params: dict[str, Any] | None = None, *,
+                     peak_rates: PeakRateTable | None, overrides: Mapping[str, str] | None = None,
+                     variants: Sequence[Variant] | None = None, progress: bool | None = None) -> Path:
+    """Run the variants, write the table, plots and report.md into `out_dir`; returns report.md.
+
+    `params` are run-time parameter values of every variant; `overrides` are the `--set` values
+    already applied to `spec` (shown in the report); `peak_rates` gives the bound columns."""
+    vs = tuple(variants or default_variants())
+    runs = run_variants(spec, trace, vs, params, progress)
+    rows = variant_rows(spec, trace, runs, vs, params, peak_rates=peak_rates)
+    return write_report(spec, trace, runs, vs, rows, Path(out_dir), params or {},
+                        peak_rates=peak_rates, overrides=overrides or {})
+
+
 def write_report(spec: ir.Spec, trace: Trace, runs: dict[RunKey, RunResult], variants: Sequence[Variant],
-                 rows: Sequence[VariantRow], out: Path, params: dict[str, Any]) -> Path:
+                 rows: Sequence[VariantRow], out: Path, params: dict[str, Any], *,
+                 peak_rates: PeakRateTable | None = None, overrides: Mapping[str, str] | None = None) -> Path:
     out.mkdir(parents=True, exist_ok=True)
+    overrides = dict(overrides or {})
     paper = runs[PAPER.key]
     window = two_strides(trace, paper)
     fw = framework_of(spec, params)
@@ -92,15 +118,15 @@ def write_report(spec: ir.Spec, trace: Trace, runs: dict[RunKey, RunResult], var
     figs.append(("Peak torque rate against stance assistance lost and against swing-leg torque", "tradeoff.png"))
 
     (out / "variants.json").write_text(json.dumps({
-        "spec": spec.name, "trace": trace.source, "framework": fw, "params": params,
+        "spec": spec.name, "trace": trace.source, "framework": fw, "set": overrides, "params": params,
         "rows": rows_as_dicts(rows)}, indent=1), encoding="utf-8")
-    bounds = ("from gaitspec.verify.ramp_bounds (CasADi)" if _load_peak_rates() is not None
-              else "not available: gaitspec.verify.ramp_bounds is not installed, so the bound columns are empty")
-    overrides = ", ".join(f"{k}={v}" for k, v in params.items()) or "none"
+    bounds = (f"from {peak_rates.source}" if peak_rates is not None
+              else "none given, so the bound columns are empty")
+    shown = [f"--set {k}={v}" for k, v in overrides.items()] + [f"{k}={v}" for k, v in params.items()]
     lines = [
         f"# Transition-smoothing variants: {spec.name} on {trace.source or 'a trace'}",
         "",
-        f"{trace.ticks / trace.rate_hz:.1f} s at {trace.rate_hz:g} Hz; framework {fw}; parameter overrides: {overrides}.",
+        f"{trace.ticks / trace.rate_hz:.1f} s at {trace.rate_hz:g} Hz; framework {fw}; parameter overrides: {', '.join(shown) or 'none'}.",
         f"Each variant ran on the same trace; detection is the same for all of them. Analytic bounds: {bounds}.",
         "",
         format_variant_table(rows),

@@ -5,8 +5,8 @@ times, the single-stance factor) the spec runs over the same trace and these are
 from `settle_ms` on (docs/evaluation.md, "Variant metrics"):
 
 * peak torque rate |d tau / dt| (Nm/s) of either leg, beside its analytic bound: the ramp
-  shape's peak slope (CasADi, gaitspec.verify.ramp_bounds) for the largest factor step seen,
-  times the largest tau_exo, plus k_max times the largest rate of tau_exo itself;
+  shape's peak slope (from the PeakRateTable the caller gives) for the largest factor step
+  seen, times the largest tau_exo, plus k_max times the largest rate of tau_exo itself;
 * peak second derivative (Nm/s^2), beside the shape's analytic bound where it exists;
 * interference: torque on a leg while its reference contact says swing (Nm*s per stride);
 * stance assistance lost against the instant switch with the spec's own factors
@@ -14,14 +14,14 @@ from `settle_ms` on (docs/evaluation.md, "Variant metrics"):
 * delay to 90 % of a new allocation target (ms), for rising and for falling targets.
 
 Detection does not depend on the ramp, so every variant sees the same leg phases; the target
-factors of a variant come from its twin run with `ramp: none`.
+factors of a variant come from its twin run with `ramp: none`. This module is the metrics
+only: the report and the plots (variants.report, variants.plots) sit above it.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -92,7 +92,7 @@ class VariantRow:
     off_ms: float
     k_single: float
     peak_rate: float  # Nm/s, measured
-    rate_bound: float | None  # Nm/s, analytic (None: a step, or no bound provider)
+    rate_bound: float | None  # Nm/s, analytic (None: a step, or no peak-rate table given)
     peak_accel: float  # Nm/s^2, measured (second difference)
     accel_bound: float | None  # Nm/s^2, analytic where the shape has one
     interference: float  # Nm*s per stride, torque on swinging legs
@@ -105,26 +105,23 @@ class VariantRow:
 # ------------------------------------------------------------------ analytic bounds
 
 
-# gaitspec.verify.ramp_bounds.peak_rates(shape, dT, T_s) -> (peak |d tau/dt|, peak |d2 tau/dt2|)
-PeakRates = Callable[[str, float, float], tuple[float, float]]
+@dataclass(frozen=True)
+class PeakRateTable:
+    """Each ramp shape's peak slope and peak second derivative on [0, 1] (max |sh'|, max |sh''|;
+    inf where the slope jumps at an end): a ramp of dT over T seconds peaks at f1 dT / T and
+    f2 dT / T^2. The study is given it (the verifier computes it with CasADi) and imports no
+    prover."""
 
-
-def _load_peak_rates() -> PeakRates | None:
-    """The verifier's CasADi bound; None in a checkout without the verifier (the bound columns
-    then stay empty rather than the study failing)."""
-    try:
-        from gaitspec.verify.ramp_bounds import peak_rates
-    except ImportError:
-        return None
-    fn: PeakRates = peak_rates
-    return fn
+    factors: Mapping[str, tuple[float, float]]
+    source: str  # where the factors come from, as the report cites it
 
 
 def _bound(shape: str, steps: tuple[float, float], times_s: tuple[float, float],
-           provider: PeakRates | None) -> tuple[float | None, float | None]:
+           table: PeakRateTable | None) -> tuple[float | None, float | None]:
     """Largest analytic rate and second derivative over the rising and the falling ramps."""
-    if provider is None or shape == "none":
+    if table is None or shape == "none" or shape not in table.factors:
         return None, None
+    f1, f2 = table.factors[shape]
     rate = 0.0
     acc: float | None = 0.0
     for dT, T in zip(steps, times_s, strict=True):
@@ -132,9 +129,8 @@ def _bound(shape: str, steps: tuple[float, float], times_s: tuple[float, float],
             continue
         if T <= 0.0:
             return None, None  # a zero-length ramp is a step
-        r, a = provider(shape, dT, T)
-        rate = max(rate, float(r))
-        acc = None if (acc is None or not np.isfinite(a)) else max(acc, float(a))  # linear: inf
+        rate = max(rate, f1 * dT / T)
+        acc = None if (acc is None or not np.isfinite(f2)) else max(acc, f2 * dT / (T * T))  # linear: inf
     return rate, acc
 
 
@@ -268,8 +264,9 @@ def _tau_exo(result: RunResult) -> np.ndarray:
 
 
 def variant_rows(spec: ir.Spec, trace: Trace, runs: dict[RunKey, RunResult], variants: Sequence[Variant],
-                 params: dict[str, Any] | None = None, settle_ms: float = SETTLE_MS) -> list[VariantRow]:
-    """The metric table from the runs of `run_variants`."""
+                 params: dict[str, Any] | None = None, settle_ms: float = SETTLE_MS,
+                 peak_rates: PeakRateTable | None = None) -> list[VariantRow]:
+    """The metric table from the runs of `run_variants`; the bound columns need `peak_rates`."""
     params = params or {}
     rate = trace.rate_hz
     start = min(trace.ticks, int(np.ceil(settle_ms * rate / 1000.0)))
@@ -289,7 +286,6 @@ def variant_rows(spec: ir.Spec, trace: Trace, runs: dict[RunKey, RunResult], var
     swing_m = np.stack(swing)
     stance_m = ~swing_m & window[None, :]
     tau_paper = _stack(runs[PAPER.key], 0)
-    provider = _load_peak_rates()
     rows: list[VariantRow] = []
     for v in variants:
         res, twin = runs[v.key], runs[v.twin().key]
@@ -299,7 +295,7 @@ def variant_rows(spec: ir.Spec, trace: Trace, runs: dict[RunKey, RunResult], var
         exo_rate = float(np.abs(np.diff(exo)).max() * rate) if len(exo) > 1 else 0.0
         up, down = target_steps(k, k_target, start)
         k_max = float(np.abs(k_target[:, start:]).max()) if k_target[:, start:].size else 0.0
-        rb, ab = _bound(v.shape, (up * exo_max, down * exo_max), (v.on_ms / 1000.0, v.off_ms / 1000.0), provider)
+        rb, ab = _bound(v.shape, (up * exo_max, down * exo_max), (v.on_ms / 1000.0, v.off_ms / 1000.0), peak_rates)
         if rb is not None:
             rb += k_max * exo_rate  # tau = k * tau_exo: the product rule adds the EMG's own rate
         d_on, d_off = delay_to_90(k, k_target, rate, start)
@@ -340,13 +336,3 @@ def format_variant_table(rows: Sequence[VariantRow]) -> str:
                    f"{r.interrupted} |")
     return "\n".join(out)
 
-
-def compare_variants(spec: ir.Spec, trace: Trace, out_dir: str | Path, params: dict[str, Any] | None = None, *,
-                     variants: Sequence[Variant] | None = None, progress: bool | None = None) -> Path:
-    """Run the variants, write the table, plots and report.md into `out_dir`; returns report.md."""
-    from gaitspec.sim.variants.report import write_report
-
-    vs = tuple(variants or default_variants())
-    runs = run_variants(spec, trace, vs, params, progress)
-    rows = variant_rows(spec, trace, runs, vs, params)
-    return write_report(spec, trace, runs, vs, rows, Path(out_dir), params or {})
