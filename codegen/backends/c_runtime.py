@@ -121,6 +121,8 @@ def _header(spec: ir.Spec, cols: list[LogColumn]) -> str:
         "bool gs_spec_step_fault(const gs_state *s);",
         "/* The state the status frame reports. */",
         "uint8_t gs_spec_status_state(const gs_state *s);",
+        "/* Parameter `index`'s value in p (or `otherwise` for an index the spec does not have). */",
+        "double gs_spec_param_value(const gs_params *p, uint16_t index, double otherwise);",
         "/* The spec columns of the log record, packed little-endian at rec. */",
         "void gs_spec_log_pack(const gs_inputs *in, const gs_state *s, const gs_outputs *o, uint8_t *rec);",
         "",
@@ -154,6 +156,11 @@ def _source(spec: ir.Spec, cols: list[LogColumn], status: ir.Machine) -> str:
     terms = [f"s->{m.name} == {st.index}u" for m in spec.machines for st in m.states if st.name == FAULT_STATE]
     w += [f"    return {' || '.join(terms)};"] if terms else ["    (void)s;", "    return false;"]
     w += ["}", "", "uint8_t gs_spec_status_state(const gs_state *s)", "{", f"    return s->{status.name};", "}", ""]
+    w += ["double gs_spec_param_value(const gs_params *p, uint16_t index, double otherwise)", "{",
+          "    switch (index) {"]
+    for p in spec.params:
+        w += [f"    case {p.index}u:", f"        return (double)p->{p.name};"]
+    w += ["    default:", "        (void)p;", "        return otherwise;", "    }", "}", ""]
     w += ["void gs_spec_log_pack(const gs_inputs *in, const gs_state *s, const gs_outputs *o, uint8_t *rec)", "{"]
     off = 0
     for c in cols:

@@ -1,6 +1,6 @@
 """Write and compile the C runtime of one spec: `DIR/gaitspec-rt` (what `gaitspec build` does).
 
-DIR/generated/ holds the spec's step, its CAN glue and codecs and the runtime adapter (gs_spec.*);
+`build_runtime` is the whole of it; DIR/generated/ holds the spec's step, its CAN glue and codecs and the runtime adapter (gs_spec.*);
 DIR/runtime/ a copy of the runtime sources (hw_runtime/core, hw_runtime/linux); DIR/Makefile
 rebuilds the binary with the same flags (set CC to cross-compile for a board). Everything is
 compiled as C99 with -ffp-contract=off (the bit-exact numerics) and warnings as errors; only the
@@ -18,7 +18,13 @@ from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
+from .. import ir
+from ..can import CanBinding
 from ..errors import UsageError
+from .c_can import generate_can_c
+from .c_dbc import generate_dbc_c
+from .c_model import generate_c
+from .c_runtime import generate_runtime_adapter
 
 RUNTIME_SRC = Path(__file__).resolve().parents[2] / "hw_runtime"
 C_FLAGS = ("-std=c99", "-ffp-contract=off", "-O2", "-Wall", "-Wextra", "-Wpedantic", "-Wconversion", "-Werror")
@@ -122,3 +128,23 @@ def compile_runtime(out_dir: Path, cc: str | None = None) -> RuntimeBuild:
     if res.returncode != 0:
         raise RuntimeError(f"C link failed:\n{res.stderr}")
     return RuntimeBuild(out_dir, binary, tuple(portable + linux), binary.stat().st_size)
+
+
+def runtime_generated(spec: ir.Spec, binding: CanBinding, cited_spec: str, cited_binding: str) -> dict[str, str]:
+    """Every generated file of the runtime: the step, the CAN glue, the cantools codecs and the
+    runtime adapter (file name -> text)."""
+    files = dict(generate_c(spec, cited_spec))
+    files.update(generate_can_c(binding, cited_spec, cited_binding))
+    files.update(generate_dbc_c(binding.db, spec.name, binding.dbc.file))
+    files.update(generate_runtime_adapter(spec, binding.status_machine.name))
+    return files
+
+
+def build_runtime(spec: ir.Spec, binding: CanBinding, cited_spec: str, cited_binding: str, out_dir: Path,
+                  cc: str | None = None) -> RuntimeBuild:
+    """Generate, write and compile the runtime of a spec and binding into out_dir."""
+    check_out_dir(out_dir)
+    compiler = cc or os.environ.get("CC", "cc")
+    _compiler(compiler)  # a missing compiler is the user's to fix, before anything is written
+    write_runtime(runtime_generated(spec, binding, cited_spec, cited_binding), out_dir)
+    return compile_runtime(out_dir, compiler)

@@ -114,7 +114,9 @@ static size_t apply_params(gs_core *c, gs_frame *frames, size_t cap)
             c->n.params_refused++;
             c->refused_since_tick = true;
         }
-        if (n < cap && gs_can_param_ack(r->index, rc, r->value, &frames[n]) > 0) {
+        if (n < cap) {
+            /* the ack carries the value in effect afterwards: the old one when refused */
+            (void)gs_can_param_ack(r->index, rc, gs_spec_param_value(&c->params, r->index, r->value), &frames[n]);
             n++;
         }
     }

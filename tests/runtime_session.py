@@ -1,0 +1,148 @@
+"""A python-can peer that drives gaitspec-rt in SYNC mode tick by tick, and the reference model
+fed the very values the runtime decodes, for the runtime tests.
+
+`RtSession.tick(frames)` sends the frames, then the SYNC, and collects what the runtime sends
+for that tick (parameter acks, commands, status, heartbeat when due). `ModelPeer` keeps the
+latest value and arrival tick of each input as the SYNC timing rule stamps them, and steps the
+Python model with the same ages."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import can
+
+from gaitspec import ir
+from gaitspec.can import CanBinding, CanStatus
+from gaitspec.sim.traces.runner import load_model
+
+from .runtime_procs import Proc
+
+U32_MAX = 4294967295
+FAULT = {"STEP_FAULT": 0x01, "OVERRUN": 0x02, "TRANSPORT": 0x04, "BAD_FRAME": 0x08, "PARAM_REFUSED": 0x10, "SHUTDOWN": 0x20}
+
+
+@dataclass
+class TickFrames:
+    torques: dict[str, float] = field(default_factory=dict)
+    status: CanStatus | None = None
+    heartbeat: int | None = None  # the heartbeat's state, when one came
+    acks: list[tuple[int, int, float]] = field(default_factory=list)
+
+
+def socketcand_bus(port: int) -> can.BusABC:
+    return can.Bus(interface="socketcand", host="127.0.0.1", port=port, channel="can0")
+
+
+class RtSession:
+    def __init__(self, binary: Path, binding: CanBinding, log: Path | None = None, extra: list[str] | None = None) -> None:
+        argv = [str(binary), "--tick", "sync", "--listen", "127.0.0.1:0", *(extra or [])]
+        if log is not None:
+            argv += ["--log", str(log)]
+        self.proc = Proc(argv)
+        self.b = binding
+        self.bus = socketcand_bus(self.proc.port)
+        self.k = 0
+        hb = binding.heartbeat
+        self.hb_ticks = binding.cycle_ticks(hb.message) if hb is not None else 0
+
+    def send(self, frames: list[tuple[int, bytes]]) -> None:
+        for fid, data in frames:
+            self.bus.send(can.Message(arbitration_id=fid, data=data, is_extended_id=fid > 0x7FF))
+
+    def recv_frames(self, until: Any, timeout: float = 5.0) -> list[can.Message]:
+        got: list[can.Message] = []
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            m = self.bus.recv(0.05)
+            if m is None:
+                continue
+            got.append(m)
+            if until(got):
+                return got
+        raise AssertionError(f"tick {self.k}: the runtime's frames did not come: {got}")
+
+    def decode(self, msgs: list[can.Message]) -> TickFrames:
+        out = TickFrames()
+        for m in msgs:
+            d = self.b.decode_frame(m.arbitration_id, bytes(m.data))
+            if d.kind == "command":
+                out.torques.update(self.b.decode_commands(m.arbitration_id, bytes(m.data)))
+            elif d.kind == "status":
+                out.status = d.status
+            elif d.kind == "heartbeat":
+                out.heartbeat = int(d.signals[self.b.heartbeat.signals["state"]])
+            elif d.kind == "param_ack":
+                out.acks.append(self.b.decode_param_ack(bytes(m.data)))
+        return out
+
+    def tick(self, frames: list[tuple[int, bytes]]) -> TickFrames:
+        """Frames, then the SYNC of tick k; what the runtime sent for tick k."""
+        self.send([*frames, self.b.encode_sync()])
+        k = self.k
+        hb_due = self.hb_ticks > 0 and k % self.hb_ticks == 0
+
+        def done(got: list[can.Message]) -> bool:
+            t = self.decode(got)
+            return t.status is not None and t.status.tick == k & 0xFFFF and (not hb_due or t.heartbeat is not None)
+
+        t = self.decode(self.recv_frames(done))
+        self.k += 1
+        return t
+
+    def close(self) -> tuple[int, str, str]:
+        """SIGTERM while still connected (a disconnect first would be a transport fault)."""
+        try:
+            return self.proc.stop()
+        finally:
+            self.bus.shutdown()
+
+
+class ModelPeer:
+    """The reference model, stepped on the inputs decoded from the frames sent to the runtime."""
+
+    def __init__(self, spec: ir.Spec, binding: CanBinding) -> None:
+        self.spec = spec
+        self.b = binding
+        self.ctl = load_model(spec).Controller()
+        self.values: dict[str, Any] = {i.name: ([0.0] * i.size if i.size else 0.0) for i in spec.inputs}
+        self.page_tick: dict[tuple[str, int | None], int] = {}
+        self.period_ms = 1000.0 / spec.rate_hz
+
+    def saw(self, frames: list[tuple[int, bytes]], k: int) -> None:
+        for fid, data in frames:
+            d = self.b.decode_frame(fid, data)
+            if d.kind not in ("input", "enable"):
+                continue
+            for name, v in d.inputs.items():
+                if isinstance(v, dict):
+                    for e, x in v.items():
+                        self.values[name][e] = x
+                else:
+                    self.values[name] = v
+                self.page_tick[(name, d.page)] = k
+
+    def step(self, k: int) -> tuple[dict[str, Any], dict[str, str]]:
+        inputs: dict[str, Any] = {}
+        for i in self.spec.inputs:
+            pages = self.b.inputs[i.name].pages
+            ticks = [self.page_tick.get((i.name, p)) for p in dict.fromkeys(pages)]
+            if any(t is None for t in ticks):
+                age = U32_MAX
+            else:
+                oldest = min(t for t in ticks if t is not None)
+                age = round((k - oldest) * self.period_ms * 1000) // 1000
+            inputs[i.name] = self.values[i.name]
+            inputs[f"{i.name}_age_ms"] = age
+        return self.ctl.step(inputs)
+
+    def commands(self, outputs: dict[str, Any]) -> dict[str, float]:
+        """The model's torques as the command frames carry them (DBC quantisation)."""
+        got: dict[str, float] = {}
+        outs = {o.name: float(outputs[o.name]) for o in self.spec.outputs}
+        for fid, data in self.b.encode_outputs(outs, CanStatus()):
+            got.update(self.b.decode_commands(fid, data))
+        return got
