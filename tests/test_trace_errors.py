@@ -91,9 +91,16 @@ def test_bad_trace_exact_message(tmp_path: Path, default_spec: ir.Spec, text: st
                                  capsys: pytest.CaptureFixture[str]) -> None:
     path = _csv(tmp_path, text)
     assert _error(default_spec, path) == f"{path}:{message}"
+    line, col, what = message.split(":", 2)
     for command in ("simulate", "evaluate"):
         status, err = _cli(capsys, command, SPEC, "--trace", str(path))
-        assert status == 2 and err.endswith(f"{path}:{message}\n"), command
+        assert status == 2 and err.splitlines()[0] == f"{path}:{line}:{col}: error:{what}", command
+
+
+def test_cli_shows_the_bad_cell_under_a_caret(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    path = _csv(tmp_path, "time_s,emg\n0,0.5\n0.01,abc\n")
+    assert _cli(capsys, "simulate", SPEC, "--trace", str(path)) == (
+        2, f"{path}:3:6: error: column 'emg': 'abc' is not a number\n  0.01,abc\n       ^\n")
 
 
 def test_gap_allowed_when_asked(tmp_path: Path, default_spec: ir.Spec) -> None:
@@ -102,6 +109,15 @@ def test_gap_allowed_when_asked(tmp_path: Path, default_spec: ir.Spec) -> None:
     trace, said = _load(default_spec, path, max_gap_s=100)
     assert trace.ticks == 10001 and said == []
     assert trace.values["emg"][10000] == np.float32(0.25) and trace.ages_ms["emg"][9999] == 99990
+
+
+def test_gap_allowed_through_the_cli(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    path = _csv(tmp_path, "time_s,emg,enable\n0,0.5,1\n100,0.25,1\n")
+    assert _cli(capsys, "simulate", SPEC, "--trace", str(path), "--max-gap", "100") == (0, "")
+    assert _cli(capsys, "evaluate", SPEC, "--trace", str(path), "--max-gap", "99")[0] == 2
+    status, err = _cli(capsys, "simulate", SPEC, "--trace", str(path), "--max-gap", "0")
+    assert (status, err) == (2, "the longest gap between rows (max_gap_s, --max-gap) must be a positive number of "
+                                "seconds, not 0\n")
 
 
 def test_huge_gap_asked_for_is_refused_before_any_allocation(tmp_path: Path, default_spec: ir.Spec) -> None:
@@ -134,7 +150,8 @@ def test_bad_binding_exact_message(tmp_path: Path, default_spec: ir.Spec, body: 
     path = _csv(tmp_path, "time_s,a,b,c\n0,0.5,0.5,0.5\n")
     assert _error(default_spec, path, binding) == f"{binding}:{message}"
     status, err = _cli(capsys, "simulate", SPEC, "--trace", str(path), "--binding", str(binding))
-    assert status == 2 and f"{binding}:{message}" in err
+    line, col, what = message.split(":", 2)
+    assert status == 2 and err.splitlines()[0] == f"{binding}:{line}:{col}: error:{what}"
 
 
 def test_binding_column_missing_from_the_csv(tmp_path: Path, default_spec: ir.Spec) -> None:

@@ -9,7 +9,7 @@ import pytest
 
 from gaitspec import ir
 from gaitspec.cli import main
-from gaitspec.errors import SpecError, UsageError
+from gaitspec.errors import SpecError
 from gaitspec.sim.traces.trace import NEVER_MS
 from gaitspec.sim.traces.tracefile import load_trace, write_trace
 
@@ -18,16 +18,21 @@ from .conftest import ROOT
 DATA = ROOT / "python_sim" / "data"
 
 
-def test_gaitpdb_columns_bound_without_conversion(default_spec: ir.Spec) -> None:
+def test_gaitpdb_columns_bound_without_conversion(default_spec: ir.Spec,
+                                                  capsys: pytest.CaptureFixture[str]) -> None:
+    lines = (DATA / "gaitpdb_GaCo01_01.csv").read_text().splitlines()
+    rows = len(lines) - 1
     t = load_trace(default_spec, DATA / "gaitpdb_GaCo01_01.csv")
-    assert "physionet_gaitpdb" in t.source and t.ticks == 6000
-    assert t.values["fsr_l"].shape == (6000, 8)
-    first = (DATA / "gaitpdb_GaCo01_01.csv").read_text().splitlines()[1].split(",")
-    assert list(t.values["fsr_l"][0]) == [np.float32(v) for v in first[1:9]]  # in the spec's real type
+    assert "physionet_gaitpdb" in t.source and t.ticks == rows
+    assert t.values["fsr_l"].shape == (rows, 8)
+    # timed by index at the binding's 100 Hz: tick k is data row k, whatever its rounded clock reads
+    for k in (0, rows // 2, rows - 1):
+        assert list(t.values["fsr_l"][k]) == [np.float32(v) for v in lines[k + 1].split(",")[1:9]]
     assert set(t.ages_ms["fsr_l"]) == {0}
     assert set(t.ages_ms["hip_vel_l"]) == {NEVER_MS}  # not recorded: absent, never fresh
     assert set(t.values["emg"]) == {np.float32(0.6)} and set(t.ages_ms["emg"]) == {0}
     assert set(np.unique(t.reference["contact_l"])) <= {0.0, 1.0}
+    assert t.warnings == [] and capsys.readouterr().err == ""
 
 
 def test_gaitprint_resampled_from_200_hz(default_spec: ir.Spec) -> None:
@@ -35,7 +40,7 @@ def test_gaitprint_resampled_from_200_hz(default_spec: ir.Spec) -> None:
     rows = (DATA / "gaitprint_healthy_young.csv").read_text().splitlines()
     header = rows[0].split(",")
     col = header.index("hip_vel_l_dps")
-    assert t.ticks == 3000
+    assert t.ticks == len(rows) // 2
     # tick k at k / 100 s takes the sample at row 2k (200 Hz), age 0
     for k in (0, 1, 777):
         assert t.values["hip_vel_l"][k] == np.float32(rows[1 + 2 * k].split(",")[col])
@@ -70,14 +75,15 @@ def test_simulate_cli_reports_bad_data_with_status_2(tmp_path: Path, capsys: pyt
     bad = _write(tmp_path / "t.csv", "time_s,emg\n0,x\n")
     assert main(["simulate", str(ROOT / "spec" / "carry_assist.yaml"), "--trace", str(bad)]) == 2
     err = capsys.readouterr().err
-    assert err == f"{bad}:2:3: column 'emg': 'x' is not a number\n"
+    assert err.splitlines()[0] == f"{bad}:2:3: error: column 'emg': 'x' is not a number"
 
 
 def test_bad_binding_file_is_located(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     b = _write(tmp_path / "b.yaml", "binding: 1\ninputs:\n  emg: {colum: x}\n")
     csv = _write(tmp_path / "t.csv", "time_s,x\n0,0.5\n")
     assert main(["simulate", str(ROOT / "spec" / "carry_assist.yaml"), "--trace", str(csv), "--binding", str(b)]) == 2
-    assert f"{b}:3:9: input 'emg': unknown key 'colum'" in capsys.readouterr().err
+    assert capsys.readouterr().err.splitlines()[0] == (
+        f"{b}:3:9: error: input 'emg': unknown key 'colum' (expected column, columns, constant, scale)")
 
 
 def _gaitpdb_with_clock_artefact(tmp_path: Path, step_back: bool = False) -> Path:
@@ -100,7 +106,7 @@ def _gaitpdb_with_clock_artefact(tmp_path: Path, step_back: bool = False) -> Pat
 def test_declared_rate_times_rows_by_index(tmp_path: Path, default_spec: ir.Spec,
                                            capsys: pytest.CaptureFixture[str]) -> None:
     t = load_trace(default_spec, _gaitpdb_with_clock_artefact(tmp_path))
-    assert t.ticks == 6000 and t.time_s[1001] == pytest.approx(10.01)
+    assert t.ticks == len((DATA / "gaitpdb_GaCo01_01.csv").read_text().splitlines()) - 1 and t.time_s[1001] == pytest.approx(10.01)
     rows = (DATA / "gaitpdb_GaCo01_01.csv").read_text().splitlines()
     # tick k takes data row k (line k + 2), the repeated stamp notwithstanding
     for k in (1000, 1001, 1002, 1020, 1021):
@@ -111,7 +117,7 @@ def test_declared_rate_times_rows_by_index(tmp_path: Path, default_spec: ir.Spec
 
 def test_declared_rate_refuses_a_clock_more_than_one_sample_off(tmp_path: Path, default_spec: ir.Spec) -> None:
     path = _gaitpdb_with_clock_artefact(tmp_path, step_back=True)
-    with pytest.raises(UsageError) as exc:
+    with pytest.raises(SpecError) as exc:
         load_trace(default_spec, path)
     assert str(exc.value) == (f"{path}:3002:1: column 'time_s' reads 29.97 s, but data row 3001 of a 100 Hz "
                               "recording is at 30 s: more than one sample apart "

@@ -19,10 +19,19 @@ from pathlib import Path
 
 import numpy as np
 
-from gaitspec.errors import UsageError
+from gaitspec.errors import WARNING, Loc, SpecError, UsageError, render
 
 CHUNK_ROWS = 1 << 16
 _BOM = b"\xef\xbb\xbf"
+
+
+def located(path: Path, line: int, col: int, message: str, line_text: str | None = None) -> SpecError:
+    """A located error in a trace (FILE:LINE:COL, shown with the line and a caret)."""
+    return SpecError(Loc(str(path), line, col), message, line_text)
+
+
+def warning(path: Path, line: int, col: int, message: str) -> str:
+    return render(Loc(str(path), line, col), WARNING, message)
 
 
 @dataclass(frozen=True)
@@ -59,11 +68,11 @@ class CsvColumns:
         except OSError as exc:
             raise UsageError(f"{path}: cannot read the trace: {exc.strerror or exc}") from None
         if first.startswith(_BOM):
-            warn(f"{path}:1:1: warning: the file starts with a UTF-8 byte order mark (BOM); it is skipped")
+            warn(warning(path, 1, 1, "the file starts with a UTF-8 byte order mark (BOM); it is skipped"))
             first = first[len(_BOM):]
         text = self._decode(first, 1).rstrip("\r\n")
         if not text.strip():
-            raise UsageError(f"{path}:1:1: the trace is empty (the first line must be the header)")
+            raise located(path, 1, 1, "the trace is empty (the first line must be the header)")
         self.header = [h.strip() for h in next(csv.reader([text]))]
         self._check_header(text)
 
@@ -72,22 +81,22 @@ class CsvColumns:
             return raw.decode("utf-8")
         except UnicodeDecodeError as exc:
             col = len(raw[: exc.start].decode("utf-8", errors="replace")) + 1
-            raise UsageError(f"{self.path}:{line}:{col}: byte 0x{raw[exc.start]:02x} is not UTF-8 text "
+            raise located(self.path, line, col, f"byte 0x{raw[exc.start]:02x} is not UTF-8 text "
                              "(save the trace as UTF-8)") from None
 
     def _check_header(self, text: str) -> None:
         if len(self.header) == 1:
             for sep, name in ((";", "semicolons (';')"), ("\t", "tabs")):
                 if sep in text:
-                    raise UsageError(f"{self.path}:1:{text.index(sep) + 1}: the header is separated by {name}: "
+                    raise located(self.path, 1, text.index(sep) + 1, f"the header is separated by {name}: "
                                      "a trace is comma-separated, with a decimal point (export it with ',' "
                                      "as the separator)")
         seen: dict[str, int] = {}
         for c, name in enumerate(self.header):
             if name == "":
-                raise UsageError(f"{self.path}:1:{self._col(self.header, c)}: column {c + 1} has no name")
+                raise located(self.path, 1, self._col(self.header, c), f"column {c + 1} has no name")
             if name in seen:
-                raise UsageError(f"{self.path}:1:{self._col(self.header, c)}: column '{name}' appears twice "
+                raise located(self.path, 1, self._col(self.header, c), f"column '{name}' appears twice "
                                  f"in the header (columns {seen[name] + 1} and {c + 1})")
             seen[name] = c
 
@@ -161,12 +170,12 @@ class CsvColumns:
                     self._blank = lineno
                 continue
             if self._blank is not None:
-                raise UsageError(f"{self.path}:{self._blank}:1: an empty line among the rows "
+                raise located(self.path, self._blank, 1, "an empty line among the rows "
                                  "(empty lines are accepted at the end of the file only)")
             cells = next(csv.reader([line]))
             if len(cells) != width:
                 sep = " (the rows look separated by semicolons)" if len(cells) == 1 and ";" in line else ""
-                raise UsageError(f"{self.path}:{lineno}:1: {len(cells)} cells, but the header has {width}{sep}")
+                raise located(self.path, lineno, 1, f"{len(cells)} cells, but the header has {width}{sep}")
             for c, cell in enumerate(cells):
                 text = cell.strip()
                 if text == "":
@@ -174,7 +183,7 @@ class CsvColumns:
                 try:
                     vals[n, c] = float(text)
                 except ValueError:
-                    raise UsageError(f"{self.path}:{lineno}:{self._col(cells, c)}: column '{self.header[c]}': "
+                    raise located(self.path, lineno, self._col(cells, c), f"column '{self.header[c]}': "
                                      f"'{text}' is not a number") from None
                 ok[n, c] = True
             n += 1

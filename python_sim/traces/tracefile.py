@@ -33,7 +33,7 @@ import numpy as np
 from gaitspec import ir
 from gaitspec.errors import UsageError
 from gaitspec.sim.traces.binding import Binding, check_against, choose_binding, native_columns
-from gaitspec.sim.traces.csvcolumns import Block, CsvColumns, Group
+from gaitspec.sim.traces.csvcolumns import Block, CsvColumns, Group, located, warning
 from gaitspec.sim.traces.trace import NEVER_MS, Trace
 
 # The longest time between two rows that is read without being asked (load_trace's max_gap_s,
@@ -60,6 +60,9 @@ def load_trace(spec: ir.Spec, path: str | Path, binding: str | Path | None = Non
     Warnings (`FILE:LINE:COL: warning: ...`) go to `warn` and are kept in `Trace.warnings`.
     """
     p = Path(path)
+    if not max_gap_s > 0:
+        raise UsageError(f"the longest gap between rows (max_gap_s, --max-gap) must be a positive number of seconds, "
+                         f"not {max_gap_s:g}")
     notes: list[str] = []
 
     def note(message: str) -> None:
@@ -71,7 +74,7 @@ def load_trace(spec: ir.Spec, path: str | Path, binding: str | Path | None = Non
     b = choose_binding(spec, header, binding)
     check_against(b, spec)
     if b.time not in header:
-        raise UsageError(f"{p}:1:1: no time column '{b.time}'{_like(b.time, header)} (binding: {b.name})")
+        raise located(p, 1, 1, f"no time column '{b.time}'{_like(b.time, header)} (binding: {b.name})")
     real = np.float32 if spec.real == "float32" else np.float64
     groups: dict[str, Group] = {"": Group((b.time,), np.float64)}
     for inp in spec.inputs:
@@ -81,7 +84,7 @@ def load_trace(spec: ir.Spec, path: str | Path, binding: str | Path | None = Non
             continue
         for c in src.columns:
             if c not in header:
-                raise UsageError(f"{p}:1:1: binding {b.name} needs column '{c}' for input '{inp.name}'{_like(c, header)}")
+                raise located(p, 1, 1, f"binding {b.name} needs column '{c}' for input '{inp.name}'{_like(c, header)}")
         if src.columns:
             groups[inp.name] = Group(tuple(src.columns), real, src.scale)
             if f"{inp.name}_age_ms" in header:
@@ -91,12 +94,12 @@ def load_trace(spec: ir.Spec, path: str | Path, binding: str | Path | None = Non
             groups["ref:" + ref_name] = Group((col,), np.float32)
     rows, blocks = csvf.read(groups)
     if rows == 0:
-        raise UsageError(f"{p}:2:1: the trace has no rows")
+        raise located(p, 2, 1, "the trace has no rows")
     t = _row_times(p, b, blocks.pop(""), _col(header, header.index(b.time)), max_gap_s, note)
     rate = spec.rate_hz
     n_ticks = math.floor((t[-1] - t[0]) * rate + 1e-6) + 1
     if n_ticks > MAX_TICKS:
-        raise UsageError(f"{p}:{rows + 1}:1: the trace spans {t[-1] - t[0]:g} s: {n_ticks} ticks at {rate:g} Hz, "
+        raise located(p, rows + 1, 1, f"the trace spans {t[-1] - t[0]:g} s: {n_ticks} ticks at {rate:g} Hz, "
                          f"more than the {MAX_TICKS} a run holds")
     tick_t = t[0] + np.arange(n_ticks) / rate
     aligned = n_ticks == rows and bool(np.array_equal(tick_t, t))
@@ -114,8 +117,8 @@ def load_trace(spec: ir.Spec, path: str | Path, binding: str | Path | None = Non
         if held is None:
             if block is not None:
                 first = header.index(b.inputs[inp.name].columns[0])
-                note(f"{p}:1:{_col(header, first)}: warning: no row has a value for input '{inp.name}' "
-                     f"(column{'s' if inp.size else ''} {', '.join(b.inputs[inp.name].columns)}): it is never fresh")
+                note(warning(p, 1, _col(header, first), f"no row has a value for input '{inp.name}' "
+                     f"(column{'s' if inp.size else ''} {', '.join(b.inputs[inp.name].columns)}): it is never fresh"))
             values[inp.name] = np.full(shape, np.nan, dtype=real)
             ages[inp.name] = np.full(n_ticks, NEVER_MS, dtype=np.uint32)
             continue
@@ -154,15 +157,15 @@ def _absent(p: Path, spec: ir.Spec, b: Binding, inp: ir.Input, header: list[str]
     have = [c for c in cols if c in header]
     if have:
         missing = [c for c in cols if c not in header]
-        note(f"{p}:1:1: warning: input '{inp.name}' is absent (never fresh): the header has "
-             f"{len(have)} of its {len(cols)} columns, not {', '.join(missing)}")
+        note(warning(p, 1, 1, f"input '{inp.name}' is absent (never fresh): the header has "
+             f"{len(have)} of its {len(cols)} columns, not {', '.join(missing)}"))
         return
     taken = {c for i in spec.inputs for c in native_columns(i)} | {b.time} | set(b.reference)
     candidates = [h for h in header if h not in taken and not h.endswith("_age_ms")]
     close = difflib.get_close_matches(cols[0], candidates, n=1, cutoff=0.75)
     if close:
-        note(f"{p}:1:{_col(header, header.index(close[0]))}: warning: input '{inp.name}' is absent (never fresh): "
-             f"no column '{cols[0]}'; the header has '{close[0]}'")
+        note(warning(p, 1, _col(header, header.index(close[0])), f"input '{inp.name}' is absent (never fresh): "
+             f"no column '{cols[0]}'; the header has '{close[0]}'"))
 
 
 def _row_times(path: Path, b: Binding, block: Block, col: int, max_gap_s: float,
@@ -171,35 +174,35 @@ def _row_times(path: Path, b: Binding, block: Block, col: int, max_gap_s: float,
     t = block.values[:, 0]
     if block.present is not None:
         row = int(np.argmin(block.present)) + 2
-        raise UsageError(f"{path}:{row}:{col}: column '{b.time}' is empty here: every row needs a time")
+        raise located(path, row, col, f"column '{b.time}' is empty here: every row needs a time")
     if not np.all(np.isfinite(t)):
         row = int(np.argmin(np.isfinite(t)))
-        raise UsageError(f"{path}:{row + 2}:{col}: column '{b.time}': time must be a finite number, not {t[row]:g}")
+        raise located(path, row + 2, col, f"column '{b.time}': time must be a finite number, not {t[row]:g}")
     if b.rate_hz is not None:
         by_index: np.ndarray = t[0] + np.arange(len(t)) / b.rate_hz
         off = np.abs(t - by_index) * b.rate_hz
         if np.any(off > 1.0 + 1e-6):
             i = int(np.argmax(off > 1.0 + 1e-6))
-            raise UsageError(f"{path}:{i + 2}:{col}: column '{b.time}' reads {t[i]:g} s, but data row {i + 1} of a "
+            raise located(path, i + 2, col, f"column '{b.time}' reads {t[i]:g} s, but data row {i + 1} of a "
                              f"{b.rate_hz:g} Hz recording is at {by_index[i]:g} s: more than one sample apart "
                              f"(binding {b.name} declares rate_hz: {b.rate_hz:g})")
         return by_index
     step = np.diff(t)
     if np.any(step < 0):
         i = int(np.argmax(step < 0))
-        raise UsageError(f"{path}:{i + 3}:{col}: time goes back from {t[i]:g} s to {t[i + 1]:g} s")
+        raise located(path, i + 3, col, f"time goes back from {t[i]:g} s to {t[i + 1]:g} s")
     if np.any(step > max_gap_s):
         i = int(np.argmax(step > max_gap_s))
-        raise UsageError(f"{path}:{i + 3}:{col}: {step[i]:g} s since the row before (from {t[i]:g} s to {t[i + 1]:g} s), "
+        raise located(path, i + 3, col, f"{step[i]:g} s since the row before (from {t[i]:g} s to {t[i + 1]:g} s), "
                          f"more than the {max_gap_s:g} s a trace may skip: pass a larger max_gap_s "
                          "(--max-gap SECONDS) to simulate the gap")
     repeats = int(np.count_nonzero(step == 0))
     if repeats:
         i = int(np.argmax(step == 0))
         rows = "1 row repeats" if repeats == 1 else f"{repeats} rows repeat"
-        note(f"{path}:{i + 3}:{col}: warning: {rows} the time stamp of the row before "
+        note(warning(path, i + 3, col, f"{rows} the time stamp of the row before "
              f"(the later row wins); declare the recording's rate in a binding "
-             f"(time: {{column: {b.time}, rate_hz: RATE}}) to time rows by index")
+             f"(time: {{column: {b.time}, rate_hz: RATE}}) to time rows by index"))
     return t
 
 
@@ -246,7 +249,7 @@ def _ages(path: Path, header: list[str], age_col: str, tick_t: np.ndarray, t: np
         neg = a < 0
         if np.any(neg):
             r = int(np.argmax(neg))
-            raise UsageError(f"{path}:{r + 2}:{_col(header, header.index(age_col))}: column '{age_col}': "
+            raise located(path, r + 2, _col(header, header.index(age_col)), f"column '{age_col}': "
                              f"an age cannot be negative ({a[r]:g} ms)")
         ms = ms + (a if src_rows is None else a[src_rows])
     with np.errstate(invalid="ignore"):
