@@ -32,11 +32,11 @@ def _cited(path: str | Path) -> str:
 
 
 def cmd_build(args: argparse.Namespace) -> int:
-    from .backends.runtime_build import build_runtime, check_out_dir
+    from .backends.runtime_build import build_runtime
     from .can import load_can_binding
+    from .outfiles import check_output_dir
 
-    out = Path(args.output)
-    check_out_dir(out)  # before any work
+    out = check_output_dir(args.output)  # before any work
     spec = load_spec(args.spec, parse_overrides(args.set or []))
     bpath = _binding_path(args.spec, spec.name, args.can)
     binding = load_can_binding(spec, bpath)

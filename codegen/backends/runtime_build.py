@@ -21,6 +21,7 @@ from pathlib import Path
 from .. import ir
 from ..can import CanBinding
 from ..errors import UsageError
+from ..outfiles import check_output_dir, write_files
 from .c_can import generate_can_c
 from .c_dbc import generate_dbc_c
 from .c_model import generate_c
@@ -76,30 +77,13 @@ def _compiler(cc: str | None) -> list[str]:
     return cmd
 
 
-def check_out_dir(out_dir: Path) -> None:
-    """Refuse, before any work, an output folder that is a file or cannot be created."""
-    q = out_dir.absolute()
-    while not q.exists() and q != q.parent:
-        q = q.parent
-    if not q.is_dir():
-        raise UsageError(f"{out_dir}: cannot create the output folder: {q} is a file, not a folder")
-    if not os.access(q, os.W_OK | os.X_OK):
-        raise UsageError(f"{out_dir}: the output folder is not writable ({q})")
-
-
 def write_runtime(generated: Mapping[str, str], out_dir: Path) -> list[Path]:
     """Write the generated C (file name -> text) and the runtime sources into out_dir."""
-    check_out_dir(out_dir)
+    check_output_dir(out_dir)
     files: dict[Path, str] = {out_dir / "generated" / name: text for name, text in generated.items()}
     files.update({out_dir / "runtime" / name: text for name, text in runtime_sources().items()})
     files[out_dir / "Makefile"] = _MAKEFILE.format(cflags=" ".join(C_FLAGS), posix=" ".join(POSIX_FLAGS), binary=BINARY)
-    for path, text in files.items():
-        try:
-            path.parent.mkdir(parents=True, exist_ok=True)
-            path.write_text(text, encoding="utf-8")
-        except OSError as exc:
-            raise UsageError(f"{path}: cannot write: {exc.strerror or exc}") from None
-    return list(files)
+    return write_files(files)
 
 
 def compile_runtime(out_dir: Path, cc: str | None = None) -> RuntimeBuild:
@@ -143,7 +127,7 @@ def runtime_generated(spec: ir.Spec, binding: CanBinding, cited_spec: str, cited
 def build_runtime(spec: ir.Spec, binding: CanBinding, cited_spec: str, cited_binding: str, out_dir: Path,
                   cc: str | None = None) -> RuntimeBuild:
     """Generate, write and compile the runtime of a spec and binding into out_dir."""
-    check_out_dir(out_dir)
+    check_output_dir(out_dir)
     compiler = cc or os.environ.get("CC", "cc")
     _compiler(compiler)  # a missing compiler is the user's to fix, before anything is written
     write_runtime(runtime_generated(spec, binding, cited_spec, cited_binding), out_dir)

@@ -225,8 +225,25 @@ static void send_frames(const gs_frame *frames, size_t n)
     }
 }
 
+/* The drives' start frames (AK enter-motor-mode) go out once the bus has a peer: a socketcand
+ * or SLCAN host that connects after start would miss frames sent before it came. */
+static bool g_started = false;
+
+static void start_drives(void)
+{
+    gs_frame frames[GS_CORE_MAX_TX];
+    size_t n;
+    if (g_started || gs_transport_peers(&g_transport) == 0) {
+        return;
+    }
+    g_started = true;
+    n = gs_core_start(&g_core, frames, GS_CORE_MAX_TX);
+    send_frames(frames, n);
+}
+
 static void take_events(void)
 {
+    start_drives();
     uint32_t ev = gs_transport_take_events(&g_transport);
     if ((ev & (GS_TR_EVENT_PEER_LOST | GS_TR_EVENT_ERROR)) != 0u) {
         gs_core_fault(&g_core, GS_FAULT_TRANSPORT);
@@ -461,8 +478,7 @@ int main(int argc, char **argv)
     (void)fflush(stdout);
 
     ls.t0 = gs_monotonic_ns();
-    n = gs_core_start(&g_core, frames, GS_CORE_MAX_TX);
-    send_frames(frames, n);
+    start_drives();
     rc = ls.sync ? loop_sync(&ls, &o) : loop_timer(&ls, &o);
 
     n = gs_core_safe(&g_core, frames, GS_CORE_MAX_TX); /* zero torque before anything else */
