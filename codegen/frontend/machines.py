@@ -68,9 +68,11 @@ def states(machine: str, m: Map, loc: Loc) -> list[ir.State]:
     return out
 
 
-def _keyed(ctx: Context, mach: ir.Machine, om: Map, scope: Scope, into: dict[str, Typed], failed: set[str]) -> None:
+def _keyed(ctx: Context, mach: ir.Machine, om: Map, scope: Scope, into: dict[str, Typed], failed: set[str],
+           where: dict[str, Loc]) -> None:
     """The output keys of one `out` mapping, each checked on its own."""
     for key, (k, v) in om.entries.items():
+        where.setdefault(key, k.loc)
 
         def one(key: str = key, k: Scalar = k, v: Node = v) -> None:
             ident(key, k.loc, "output key")
@@ -89,10 +91,11 @@ def body(ctx: Context, mach: ir.Machine, m: Map) -> None:
     scope = Scope("stateout", signals=ALL, outputs=0, machine=mach.name)
     defaults: dict[str, Typed] = {}
     failed: set[str] = set()  # keys whose definition failed somewhere
+    where: dict[str, Loc] = {}  # where each key is first given
     unsure: set[str] = set()  # states whose keys are not all known: no completeness check
     onode = m.get("out")
     if onode is not None and not ctx.attempt(
-            None, lambda: _keyed(ctx, mach, want_map(onode, "out", m.loc), scope, defaults, failed)):
+            None, lambda: _keyed(ctx, mach, want_map(onode, "out", m.loc), scope, defaults, failed, where)):
         ctx.incomplete.add(mach.name)
         unsure |= {s.name for s in mach.states}
     keys: dict[str, Unit | None] = {k: u for k, (_, u) in defaults.items()}
@@ -112,22 +115,29 @@ def body(ctx: Context, mach: ir.Machine, m: Map) -> None:
                 sm = want_map(so, "out", dm.loc)
                 for key in sm.entries:
                     keys.setdefault(key, None)
-                _keyed(ctx, mach, sm, scope, outs, failed)
+                _keyed(ctx, mach, sm, scope, outs, failed, where)
             if (mn := dm.get("min_ms")) is not None:
                 st.min_ms = duration(ctx, mn, dm.loc)  # after 'out': its keys are known even if this fails
 
         if not ctx.attempt(None, state_details):
             ctx.incomplete.add(mach.name)
             unsure.add(st.name)
-    # Every state defines every key, directly or through the machine's 'out' defaults.
+    # Every state defines every key, directly or through the machine's 'out' defaults. A key
+    # that some states lack and that has no default is reported once, where it is first given.
+    for key in keys:
+        lacking = [st.name for st, outs in zip(mach.states, per_state, strict=True)
+                   if key not in outs and st.name not in unsure]
+        if lacking and key not in defaults and key not in failed and not (unsure and onode is not None):
+            ctx.errors.append(SpecError(where[key], f"output key '{key}' has no default under 'out' of machine "
+                                                    f"'{mach.name}', and state{'s' if len(lacking) > 1 else ''} "
+                                                    f"{', '.join(lacking)} give{'' if len(lacking) > 1 else 's'} no value for it"))
+            failed.add(key)
+            ctx.incomplete.add(mach.name)
     for st, outs in zip(mach.states, per_state, strict=True):
 
         def complete(st: ir.State = st, outs: dict[str, Typed] = outs) -> None:
             for key in keys:
                 if key not in outs and key not in failed and st.name not in unsure:
-                    if key not in defaults:
-                        raise SpecError(st.loc, f"state '{st.name}' gives no value for output key '{key}' and machine "
-                                                f"'{mach.name}' has no default for it under 'out'")
                     outs[key] = defaults[key]
             for key, (e, u) in outs.items():
                 prior = keys.get(key)
