@@ -17,6 +17,7 @@ from hypothesis import strategies as st
 
 from gaitspec.can import CanBinding, CanStatus, ak_mit, load_can_binding
 from gaitspec.can.codec import BAD_LEN, ENABLE, INPUT, PARAM, SYNC, UNKNOWN_ID
+from gaitspec.frontend import load_spec
 
 from .can_glue import CORE, STRICT, Glue, build_glue, write_sources
 from .conftest import ROOT
@@ -66,9 +67,12 @@ def glue(name: str) -> Glue:
     return Glue(b, mod)
 
 
-@pytest.mark.parametrize("name", ["can_carry_assist.yaml", "can_carry_assist_ak.yaml"])
-def test_glue_compiles_with_warnings_as_errors(default_spec: Any, tmp_path: Path, name: str) -> None:
-    b = load_can_binding(default_spec, BINDINGS / name)
+@pytest.mark.parametrize("spec_path, binding", [
+    (ROOT / "spec" / "carry_assist.yaml", BINDINGS / "can_carry_assist.yaml"),
+    (ROOT / "spec" / "carry_assist.yaml", BINDINGS / "can_carry_assist_ak.yaml"),
+    (ROOT / "tests" / "specs" / "carry_assist_1khz.yaml", ROOT / "tests" / "specs" / "can_carry_assist_1khz.yaml")])
+def test_glue_compiles_with_warnings_as_errors(tmp_path: Path, spec_path: Path, binding: Path) -> None:
+    b = load_can_binding(load_spec(spec_path), binding)
     for c in write_sources(b, tmp_path):
         res = subprocess.run(["gcc", *STRICT, "-I", str(tmp_path), "-I", str(CORE), "-c", str(c), "-o",
                               str(tmp_path / (c.stem + ".o"))], capture_output=True, text=True)

@@ -1,0 +1,131 @@
+# The default spec (spec/carry_assist.yaml) at 1 kHz, as the Open-Source Leg runs its T-motors:
+# the 1 kHz test spec of the CAN runtime. Only the name and the rate differ from the default;
+# every time constant is in ms, so the behaviour is the same. Its CAN set
+# (carry_assist_1khz.dbc, can_carry_assist_1khz.yaml) fits classic CAN at 1 Mbit/s: AK drives
+# commanded and replying every tick, the insoles and the status every 10 ms, EMG every 5 ms.
+gaitspec: 1
+name: carry_assist_1khz
+doc: Carrying assistance with gait-phase dependent torque allocation.
+rate_hz: 1000
+real: float32
+
+inputs:
+  fsr_l:     {shape: [8], unit: N, range: [0, 3000], fresh_ms: 30, doc: "left insole, sensor 1 heel .. 8 toe"}
+  fsr_r:     {shape: [8], unit: N, range: [0, 3000], fresh_ms: 30, doc: "right insole, sensor 1 heel .. 8 toe"}
+  hip_vel_l: {unit: deg/s, range: [-1000, 1000], fresh_ms: 30, doc: "left hip angular velocity from the actuator encoder"}
+  hip_vel_r: {unit: deg/s, range: [-1000, 1000], fresh_ms: 30, doc: "right hip angular velocity from the actuator encoder"}
+  emg:       {unit: "1", range: [0, 1], fresh_ms: 100, doc: "forearm EMG envelope"}
+  enable:    {type: bool, fresh_ms: 100, doc: "operator enable; torque flows only while it is held"}
+
+params:
+  framework:   {enum: [foot_sensors, foot_sensors_2, actuators_velocity], default: foot_sensors}
+  k_myo:       {unit: Nm, range: [0, 40], default: 10, doc: "user-selected gain K_myo"}
+  emg_max:     {unit: "1", range: [0.05, 1], default: 1, doc: "EMG_forearm^MAX"}
+  k_double:    {range: [0, 1], default: 0.5, doc: "factor of each leg in double stance"}
+  k_single:    {range: [0, 1], default: 0.5, doc: "factor of the stance leg in single stance (1.0 gives it the whole torque)"}
+  k_swing:     {range: [0, 1], default: 0.0, doc: "factor of the swing leg"}
+  fsr_on:      {unit: N, range: [0, 1000], default: 110, doc: "cluster force that starts stance (8-sensor insole)"}
+  fsr_off:     {unit: N, range: [0, 1000], default: 100, doc: "total foot force below this starts swing (8-sensor insole)"}
+  fsr2_on:     {unit: N, range: [0, 1000], default: 100, doc: "sensor force that starts stance (2-sensor insole)"}
+  fsr2_off:    {unit: N, range: [0, 1000], default: 40, doc: "the two sensors' sum below this starts swing (2-sensor insole)"}
+  hip_sign:    {enum: [flexion_positive, extension_positive], default: flexion_positive}
+  stance_cross: {enum: [upward, downward], default: upward, doc: "direction of the contralateral zero crossing that starts stance"}
+  peak_min:    {unit: deg/s, range: [0, 500], default: 90, doc: "minimum height of the ipsilateral velocity peak that starts swing"}
+  hip_lp_ms:   {unit: ms, range: [0, 200], default: 0, doc: "time constant of the hip velocity low-pass (0: none; each 5 ms adds 3-5 ms of delay)"}
+  debounce_ms: {unit: ms, range: [0, 500], default: 100, doc: "minimum time in a leg phase"}
+  ramp:        {enum: [none, linear, smoothstep, minjerk, cosine], default: none, doc: "shape of the allocation transitions (none: the paper's instant switch)"}
+  ramp_on_ms:  {unit: ms, range: [0, 500], default: 0}
+  ramp_off_ms: {unit: ms, range: [0, 500], default: 0}
+
+signals:
+  # Clusters: back = sensors 1-4 (heel to midfoot, lateral), front = sensors 5-8 (midfoot
+  # medial to toe). The 2-sensor variant keeps sensor 1 (heel) and sensor 7 (metatarsal head).
+  fs8: "framework == foot_sensors"
+  fs2: "framework == foot_sensors_2"
+  av:  "framework == actuators_velocity"
+  back_l:  "if fs2 then fsr_l[0] else sum(fsr_l[0:4])"
+  front_l: "if fs2 then fsr_l[6] else sum(fsr_l[4:8])"
+  back_r:  "if fs2 then fsr_r[0] else sum(fsr_r[0:4])"
+  front_r: "if fs2 then fsr_r[6] else sum(fsr_r[4:8])"
+  f_on:  {expr: "if fs2 then fsr2_on else fsr_on", unit: N}
+  f_off: {expr: "if fs2 then fsr2_off else fsr_off", unit: N}
+  # Schmitt trigger: either cluster loaded starts stance (heel strike, or a flat or forefoot
+  # landing); the whole foot unloaded starts swing. Testing the total rather than each cluster
+  # keeps roll-over, when the load is split between heel and forefoot, from looking like a
+  # toe-off. Thresholds tuned on gaitpdb GaCo01 (docs/evaluation.md).
+  load_l:   "back_l > f_on or front_l > f_on"
+  unload_l: "back_l + front_l < f_off"
+  load_r:   "back_r > f_on or front_r > f_on"
+  unload_r: "back_r + front_r < f_off"
+  # Actuators velocity: hip flexion positive after the sign convention, lightly filtered.
+  sgn: "if hip_sign == flexion_positive then 1 else -1"
+  hv_l: "lowpass(sgn * hip_vel_l, hip_lp_ms)"
+  hv_r: "lowpass(sgn * hip_vel_r, hip_lp_ms)"
+  # For each leg, the contralateral zero crossing starts stance ...
+  cross_l: "if stance_cross == upward then crosses_up(hv_r, 0) else crosses_down(hv_r, 0)"
+  cross_r: "if stance_cross == upward then crosses_up(hv_l, 0) else crosses_down(hv_l, 0)"
+  # ... and the ipsilateral flexion-velocity peak (found one tick late) starts swing.
+  peak_l: "peak(hv_l, peak_min)"
+  peak_r: "peak(hv_r, peak_min)"
+  feet_ok: "valid(fsr_l, fsr_r)"
+  hips_ok: "valid(hip_vel_l, hip_vel_r)"
+  sensors_ok: {expr: "valid(emg, enable) and (if av then hips_ok else feet_ok)", doc: "the inputs the chosen framework needs are fresh, finite and in range"}
+  tau_exo: {expr: "k_myo * clamp(emg / emg_max, 0, 1)", unit: Nm}
+
+machines:
+  leg_l:
+    doc: Phase of the left leg.
+    initial: stance
+    states:
+      stance: {min_ms: debounce_ms}
+      swing:  {min_ms: debounce_ms}
+    transitions:
+      - {from: swing,  to: stance, when: "not av and load_l"}
+      - {from: stance, to: swing,  when: "not av and unload_l"}
+      - {from: swing,  to: stance, when: "av and cross_l"}
+      - {from: stance, to: swing,  when: "av and peak_l"}
+  leg_r:
+    doc: Phase of the right leg.
+    initial: stance
+    states:
+      stance: {min_ms: debounce_ms}
+      swing:  {min_ms: debounce_ms}
+    transitions:
+      - {from: swing,  to: stance, when: "not av and load_r"}
+      - {from: stance, to: swing,  when: "not av and unload_r"}
+      - {from: swing,  to: stance, when: "av and cross_r"}
+      - {from: stance, to: swing,  when: "av and peak_r"}
+  gait:
+    doc: Gait state and the allocation factor of each leg.
+    initial: disabled
+    out: {k_l: 0, k_r: 0}
+    states:
+      disabled:        {doc: "waiting for enable; zero torque"}
+      double_stance:   {out: {k_l: k_double, k_r: k_double}}
+      single_stance_l: {out: {k_l: k_single, k_r: k_swing}}
+      single_stance_r: {out: {k_l: k_swing,  k_r: k_single}}
+      fault:           {doc: "a needed input is stale, NaN or out of range; zero torque until inputs are good and enable is released"}
+    transitions:
+      - {from: "*", to: fault, priority: 0, when: "not sensors_ok"}
+      - {from: fault, to: disabled, when: "sensors_ok and not enable"}
+      - {from: "*", except: [fault], to: disabled, priority: 1, when: "not enable"}
+      - {from: [disabled, single_stance_l, single_stance_r], to: double_stance, priority: 2, when: "enable and leg_l.stance and leg_r.stance"}
+      - {from: [disabled, double_stance, single_stance_r], to: single_stance_l, priority: 2, when: "enable and leg_l.stance and leg_r.swing"}
+      - {from: [disabled, double_stance, single_stance_l], to: single_stance_r, priority: 2, when: "enable and leg_r.stance and leg_l.swing"}
+
+outputs:
+  k_l: {expr: "gait.k_l", range: [0, 1], ramp: {shape: ramp, on_ms: ramp_on_ms, off_ms: ramp_off_ms}, doc: "ramped allocation factor, left"}
+  k_r: {expr: "gait.k_r", range: [0, 1], ramp: {shape: ramp, on_ms: ramp_on_ms, off_ms: ramp_off_ms}, doc: "ramped allocation factor, right"}
+  tau_l: {expr: "if gait.fault then 0 else k_l * tau_exo", unit: Nm, range: [0, 40], doc: "left hip torque command"}
+  tau_r: {expr: "if gait.fault then 0 else k_r * tau_exo", unit: Nm, range: [0, 40], doc: "right hip torque command"}
+
+invariants:
+  - {name: torque_bounded, expr: "tau_l >= 0 and tau_l <= k_myo and tau_r >= 0 and tau_r <= k_myo"}
+  - {name: fault_is_zero, expr: "gait.fault -> tau_l == 0 and tau_r == 0"}
+  - {name: disabled_settles_to_zero, expr: "gait.disabled and settled(k_l) and settled(k_r) -> tau_l == 0 and tau_r == 0"}
+  - {name: swing_leg_free_r, expr: "k_swing == 0 and gait.single_stance_l and settled(k_r) -> tau_r == 0"}
+  - {name: swing_leg_free_l, expr: "k_swing == 0 and gait.single_stance_r and settled(k_l) -> tau_l == 0"}
+  - {name: factors_in_unit_range, expr: "k_l >= 0 and k_l <= 1 and k_r >= 0 and k_r <= 1"}
+
+safety:
+  fault_bound_ms: 10

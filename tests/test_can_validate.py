@@ -1,0 +1,83 @@
+"""`gaitspec validate SPEC --can BINDING`: each defect of a CAN binding is one located error
+(FILE:LINE:COL, status 2, no traceback); the default sets pass with their bus load printed."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import pytest
+
+from gaitspec.cli import main
+
+from .conftest import DEFAULT_SPEC, ROOT
+
+DEFECTS = sorted((ROOT / "tests" / "specs" / "can_defects").glob("*.yaml"))
+SPEC_1KHZ = ROOT / "tests" / "specs" / "carry_assist_1khz.yaml"
+BINDING_1KHZ = ROOT / "tests" / "specs" / "can_carry_assist_1khz.yaml"
+
+
+def test_every_error_case_has_a_fixture() -> None:
+    names = {p.stem for p in DEFECTS}
+    assert {"unknown_message", "unknown_signal", "range_too_small", "unit_mismatch", "unbound_input",
+            "two_inputs_one_signal", "bus_overload"} <= names
+
+
+@pytest.mark.parametrize("path", DEFECTS, ids=[p.stem for p in DEFECTS])
+def test_defect_is_a_located_error(path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    expect = re.match(r"# expect: (\d+):(\d+): (.*)", path.read_text().splitlines()[1])
+    assert expect, f"{path.name}: the second line says '# expect: LINE:COL: message'"
+    line, col, fragment = expect.groups()
+    assert main(["validate", str(DEFAULT_SPEC), "--can", str(path)]) == 2
+    err = capsys.readouterr().err
+    first = err.splitlines()[0]
+    assert first.startswith(f"{path}:{line}:{col}: error: "), err
+    assert fragment in first and "Traceback" not in err
+    assert err.count(": error: ") == 1  # one mistake, one message
+
+
+def test_default_binding_prints_the_bus_load(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["validate", str(DEFAULT_SPEC), "--can", str(ROOT / "spec" / "bindings" / "can_carry_assist.yaml")]) == 0
+    out = capsys.readouterr().out
+    assert "bus load at 100 Hz, classic CAN, worst-case bit stuffing" in out
+    assert "500 kbit/s: 24.6 %" in out and "1000 kbit/s: 12.3 %" in out
+    assert "at most 681 Hz within 80 %" in out
+
+
+def test_1khz_set_fits_1mbit_but_not_500k(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["validate", str(SPEC_1KHZ), "--can", str(BINDING_1KHZ)]) == 0
+    out = capsys.readouterr().out
+    assert "bus load at 1000 Hz" in out and "1000 kbit/s: 68.4 %" in out
+    slow = tmp_path / "slow.yaml"
+    slow.write_text(BINDING_1KHZ.read_text().replace("dbc: carry_assist_1khz.dbc", f"dbc: {BINDING_1KHZ.parent / 'carry_assist_1khz.dbc'}")
+                    .replace("bitrate: 1000000", "bitrate: 500000"))
+    assert main(["validate", str(SPEC_1KHZ), "--can", str(slow)]) == 2
+    assert "bus load 136.8 % at 1000 Hz on 500 kbit/s is above 80 %" in capsys.readouterr().err
+
+
+def test_default_binding_refused_by_the_1khz_spec(capsys: pytest.CaptureFixture[str]) -> None:
+    # the default set's SYNC comes every 10 ms: it cannot start 1 ms ticks
+    assert main(["validate", str(SPEC_1KHZ), "--can", str(ROOT / "spec" / "bindings" / "can_carry_assist.yaml")]) == 2
+    assert "sync: message 'Sync' has a cycle of 10 ms, but the spec's tick is 1 ms" in capsys.readouterr().err
+
+
+def test_broken_dbc_is_located_in_the_dbc(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    dbc = (ROOT / "spec" / "carry_assist.dbc").read_text().replace('SG_ Envelope : 0|16@1+ (0.0001,0) [0|1.5]',
+                                                                    'SG_ Envelope : 0|16@1+ (0.0001,0) [0|1.5')
+    (tmp_path / "bad.dbc").write_text(dbc)
+    binding = tmp_path / "b.yaml"
+    binding.write_text((ROOT / "spec" / "bindings" / "can_carry_assist.yaml").read_text().replace("../carry_assist.dbc", "bad.dbc"))
+    assert main(["validate", str(DEFAULT_SPEC), "--can", str(binding)]) == 2
+    err = capsys.readouterr().err
+    line = dbc.splitlines().index(" SG_ Envelope : 0|16@1+ (0.0001,0) [0|1.5 \"\" Controller") + 1
+    assert err.startswith(f"{tmp_path / 'bad.dbc'}:{line}:") and "the DBC does not parse" in err
+
+
+def test_missing_dbc_and_bad_header(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    b = tmp_path / "b.yaml"
+    b.write_text("can: 1\ndbc: nowhere.dbc\n")
+    assert main(["validate", str(DEFAULT_SPEC), "--can", str(b)]) == 2
+    assert f"{b}:2:6: error: no DBC file 'nowhere.dbc'" in capsys.readouterr().err
+    b.write_text("can: 2\n")
+    assert main(["validate", str(DEFAULT_SPEC), "--can", str(b)]) == 2
+    assert f"{b}:1:6: error: a CAN binding starts with 'can: 1'" in capsys.readouterr().err
