@@ -83,6 +83,8 @@ def replacing(path: str | Path) -> Iterator[Path]:
         except OSError as exc:
             raise UsageError(f"{p}: cannot write: {_why(exc)}") from None
         return
+    if p.is_symlink():
+        p = p.resolve()  # write where the link points, and keep the link
     fd, tmp_name = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".part", dir=p.parent)
     os.close(fd)
     tmp = Path(tmp_name)
