@@ -154,6 +154,21 @@ def test_bad_binding_exact_message(tmp_path: Path, default_spec: ir.Spec, body: 
     assert status == 2 and err.splitlines()[0] == f"{binding}:{line}:{col}: error:{what}"
 
 
+@pytest.mark.parametrize(("body", "message", "reading"), [
+    ("inputs:\n  emg: {constant: 6e-1}\n", "3:19: input 'emg': constant must be a finite number, not '6e-1' (",
+     "YAML 1.1 reads 6e-1 as text"),
+    ("time: {column: time_s, rate_hz: 1e2}\ninputs:\n  emg: {column: a}\n",
+     "2:33: time: rate_hz must be a positive number of samples per second, not '1e2' (", "YAML 1.1 reads 1e2 as text"),
+    ("inputs:\n  emg: {column: on}\n", "3:17: input 'emg': column: a column name is text, not true (",
+     "YAML 1.1 reads unquoted on as the boolean true"),
+])
+def test_binding_value_explains_the_yaml_reading(tmp_path: Path, default_spec: ir.Spec, body: str, message: str,
+                                                 reading: str) -> None:
+    binding = _csv(tmp_path, "binding: 1\n" + body, "b.yaml")
+    error = _error(default_spec, _csv(tmp_path, "time_s,a\n0,0.5\n"), binding)
+    assert error.startswith(f"{binding}:{message}{reading}") and error.endswith(")")
+
+
 def test_binding_column_missing_from_the_csv(tmp_path: Path, default_spec: ir.Spec) -> None:
     binding = _csv(tmp_path, "binding: 1\ninputs:\n  emg: {column: emg_v}\n", "b.yaml")
     path = _csv(tmp_path, "time_s,emg_V\n0,0.5\n")

@@ -78,13 +78,16 @@ def load_binding(path: str | Path) -> Binding:
 
 
 def shown(node: Node) -> str:
-    """A YAML value as a message quotes it."""
+    """A YAML value as a message quotes it, with how YAML 1.1 read it when that misleads."""
     if isinstance(node, Scalar):
         if isinstance(node.value, bool):
-            return "true" if node.value else "false"
-        if node.value is None:
-            return "an empty value"
-        return repr(node.value) if isinstance(node.value, str) else str(node.value)
+            text = "true" if node.value else "false"
+        elif node.value is None:
+            text = "an empty value"
+        else:
+            text = repr(node.value) if isinstance(node.value, str) else str(node.value)
+        reading = node.yaml_reading()
+        return f"{text} ({reading})" if reading else text
     return "a list" if isinstance(node, Seq) else "a mapping"
 
 
