@@ -3,7 +3,8 @@
 Any interface python-can supports works: `interface` and `channel` go to `can.Bus` as they
 are, with extra keyword arguments from `KEY=VALUE` options (numbers and booleans converted).
 For socketcand a channel `HOST:PORT[/CANIF]` is spelled out as python-can wants it
-(`host`, `port`, `channel`, default CANIF `can0`), so that one `--channel` names a server.
+(`host`, `port`, `channel`, default CANIF `can0`), so that one `--channel` names a server, and
+`tcp_tune` is on unless the options say otherwise.
 """
 
 from __future__ import annotations
@@ -50,6 +51,9 @@ def bus_kwargs(interface: str, channel: str, options: dict[str, Any] | None = No
         if not host or not port.isdigit():
             raise UsageError(f"socketcand channel '{channel}': expected HOST:PORT[/CANIF]")
         kwargs.update(host=host, port=int(port), channel=canif or "can0")
+    if interface == "socketcand":
+        # TCP_NODELAY and TCP_QUICKACK: without them a tick's frames wait for delayed ACKs (40 ms)
+        kwargs.setdefault("tcp_tune", True)
     return kwargs
 
 
@@ -70,8 +74,8 @@ def message(frame_id: int, data: bytes, *, fd: bool = False, extended: bool = Fa
 
 
 def stamped(msg: can.Message, t0_ns: int, *, rx: bool) -> can.Message:
-    """A copy stamped with seconds since `t0_ns` on this node's monotonic clock, for the log."""
-    return can.Message(timestamp=(time.perf_counter_ns() - t0_ns) / 1e9, arbitration_id=msg.arbitration_id,
-                       data=bytes(msg.data), dlc=msg.dlc, is_extended_id=msg.is_extended_id, is_fd=msg.is_fd,
-                       bitrate_switch=msg.bitrate_switch, is_rx=rx, is_error_frame=msg.is_error_frame,
-                       is_remote_frame=msg.is_remote_frame, channel=msg.channel)
+    """The frame stamped with seconds since `t0_ns` on this node's monotonic clock and its
+    direction, for the log (in place: a received frame's own stamp is the sender's clock)."""
+    msg.timestamp = (time.perf_counter_ns() - t0_ns) / 1e9
+    msg.is_rx = rx
+    return msg

@@ -1,0 +1,261 @@
+"""End to end: the C runtime process (gaitspec-rt, built from the spec and its CAN binding) and
+the virtual exoskeleton (playback) over socketcand on loopback, with stock python-can.
+
+SYNC mode: no lost command, and every torque command equals, after the DBC's quantisation,
+what the Python model computes from the inputs decoded from the recorded log (the replay).
+Timer mode: no lost command; deadline misses and the sensor-to-command latency are printed.
+Faults are injected over the bus, each with the reaction the supervisor and the spec define.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import can
+import pytest
+
+from gaitspec import ir
+from gaitspec.backends.runtime_build import build_runtime
+from gaitspec.can import load_can_binding
+from gaitspec.frontend import load_spec
+from gaitspec.sim.can.bus import open_bus
+from gaitspec.sim.can.playback import Playback, PlaybackOptions, PlaybackResult
+from gaitspec.sim.can.recorder import Recorder, read_log
+from gaitspec.sim.can.replay import ReplayResult, replay_log
+from gaitspec.sim.can.supervisor import fault_bits
+from gaitspec.sim.synthetic import Enable, GaitParams, SensorFault, synthetic_trace
+from gaitspec.sim.traces.trace import Trace
+from gaitspec.sim.traces.tracefile import bundled_recording, load_trace
+
+from .conftest import DEFAULT_SPEC, ROOT
+from .runtime_procs import Proc
+
+BITS = fault_bits()
+FAULT_STATE = 4  # the gait machine's fault state
+DISABLED = 0
+
+
+@dataclass
+class Runtime:
+    spec: ir.Spec
+    binding: Any
+    binary: Path
+
+
+@pytest.fixture(scope="module")
+def rt100(tmp_path_factory: pytest.TempPathFactory) -> Runtime:
+    spec = load_spec(DEFAULT_SPEC)
+    path = ROOT / "spec" / "bindings" / "can_carry_assist.yaml"
+    binding = load_can_binding(spec, path)
+    out = tmp_path_factory.mktemp("rt100")
+    build = build_runtime(spec, binding, "spec/carry_assist.yaml", "spec/bindings/can_carry_assist.yaml", out)
+    return Runtime(spec, binding, build.binary)
+
+
+@pytest.fixture
+def started(rt100: Runtime) -> Iterator[Any]:
+    procs: list[Proc] = []
+
+    def start(rt: Runtime, tick: str = "sync") -> Proc:
+        p = Proc([str(rt.binary), "--transport", "socketcand", "--listen", "127.0.0.1:0", "--tick", tick])
+        procs.append(p)
+        return p
+
+    yield start
+    for p in procs:
+        p.kill()
+
+
+def play(rt: Runtime, proc: Proc, trace: Trace, log: Path | None, **options: Any) -> PlaybackResult:
+    bus = open_bus("socketcand", f"127.0.0.1:{proc.port}")
+    try:
+        with Recorder(log) as rec:
+            return Playback(rt.spec, rt.binding, trace, bus, rec, PlaybackOptions(**options)).run()
+    finally:
+        bus.shutdown()
+
+
+def stop(proc: Proc) -> str:
+    rc, out, err = proc.stop()
+    assert rc == 0, err
+    return out
+
+
+def replayed(rt: Runtime, log: Path) -> ReplayResult:
+    res = replay_log(rt.spec, rt.binding, read_log(log))
+    assert res.first is None, str(res.first)
+    return res
+
+
+def synthetic(spec: ir.Spec, seconds: float, *events: Any) -> Trace:
+    return synthetic_trace(spec, GaitParams(duration_s=seconds, load_kg=10.0, events=tuple(events)))
+
+
+def first_tick(statuses: list[dict[str, Any]], pred: Any) -> int:
+    return next(s["tick"] for s in statuses if pred(s))
+
+
+# ---------------------------------------------------------------- 100 Hz, a whole recording
+
+
+def test_sync_whole_recording_equals_the_model(rt100: Runtime, started: Any, tmp_path: Path) -> None:
+    trace = load_trace(rt100.spec, bundled_recording("gaitpdb_GaCo01_01.csv"))
+    proc = started(rt100)
+    log = tmp_path / "sync.blf"
+    t0 = time.perf_counter()
+    pb = play(rt100, proc, trace, log, sync=True, as_fast_as_possible=True)
+    out = stop(proc)
+    wall = time.perf_counter() - t0
+    assert pb.ticks == trace.ticks > 12_000
+    assert pb.stats.lost == 0 and pb.stats.expected == 2 * trace.ticks
+    assert f"ticks: {trace.ticks}" in out and "frames dropped: 0" in out
+    res = replayed(rt100, log)
+    assert res.ticks == trace.ticks and res.compared >= 2 * trace.ticks and res.missing == 0
+    assert {1, 2, 3} <= set(res.gait_states)  # it walked: double and both single stances
+    print(f"\n100 Hz SYNC, {trace.ticks} ticks in {wall:.1f} s ({pb.stats.sent + pb.stats.received} frames,"
+          f" {(pb.stats.sent + pb.stats.received) / pb.stats.elapsed_s:.0f} frames/s): lost {pb.stats.lost};"
+          f" {pb.stats.latency_summary()}")
+
+
+def test_timer_mode_loses_nothing(rt100: Runtime, started: Any, tmp_path: Path) -> None:
+    trace = load_trace(rt100.spec, bundled_recording("gaitpdb_GaCo02_01.csv")).slice(0, 300)
+    proc = started(rt100, "timer")
+    pb = play(rt100, proc, trace, None)
+    out = stop(proc)
+    assert pb.stats.lost == 0 and pb.stats.expected >= 2 * 250
+    misses = next(line for line in out.splitlines() if line.startswith("deadline misses"))
+    print(f"\n100 Hz timer, {pb.ticks} ticks: lost {pb.stats.lost} of {pb.stats.expected}; {pb.lateness};"
+          f" {pb.stats.latency_summary()}; runtime {misses}")
+
+
+# ---------------------------------------------------------------- faults injected over the bus
+
+
+def tau(pb: PlaybackResult, k: int) -> float:
+    return max(pb.commands[k].values())
+
+
+def test_a_sensor_stream_that_stops_faults_to_zero_torque(rt100: Runtime, started: Any, tmp_path: Path) -> None:
+    trace = synthetic(rt100.spec, 4.0, SensorFault(at_s=1.5, duration_s=0.5, input="fsr_l", kind="dropout"),
+                      Enable(at_s=2.5, on=False), Enable(at_s=2.8, on=True))
+    proc = started(rt100)
+    log = tmp_path / "stop.log"
+    pb = play(rt100, proc, trace, log, sync=True, as_fast_as_possible=True)
+    stop(proc)
+    assert pb.stats.lost == 0
+    # fsr_l stops at tick 150; fresh for 30 ms: the tick when its age passes 30 ms faults
+    hit = first_tick(pb.statuses, lambda s: s["gait_state"] == FAULT_STATE)
+    assert hit == 150 + 3
+    assert all(tau(pb, k) == 0.0 for k in range(hit, 250))  # held in fault past the dropout
+    assert pb.statuses[hit]["fault_bits"] & BITS.step_fault
+    assert max(tau(pb, k) for k in range(120, 150)) > 0 and max(tau(pb, k) for k in range(300, 400)) > 0
+    replayed(rt100, log)
+
+
+@pytest.mark.parametrize(("fault", "what"), [
+    (SensorFault(at_s=1.0, duration_s=0.3, input="emg", kind="spike", value=1.4), "above the spec, inside the DBC"),
+    (SensorFault(at_s=1.0, duration_s=0.3, input="fsr_r", kind="spike", element=5, value=5000.0), "beyond the DBC"),
+])
+def test_values_out_of_range_fault(rt100: Runtime, started: Any, tmp_path: Path, fault: SensorFault, what: str) -> None:
+    trace = synthetic(rt100.spec, 2.0, fault)
+    proc = started(rt100)
+    log = tmp_path / "range.blf"
+    pb = play(rt100, proc, trace, log, sync=True, as_fast_as_possible=True)
+    stop(proc)
+    assert pb.commands and pb.stats.lost == 0
+    assert first_tick(pb.statuses, lambda s: s["gait_state"] == FAULT_STATE) == 100, what
+    assert all(tau(pb, k) == 0.0 for k in range(100, 200))  # enable never released: stays in fault
+    replayed(rt100, log)
+
+
+def test_wrong_dlc_latches_until_enable_is_released(rt100: Runtime, started: Any, tmp_path: Path) -> None:
+    trace = synthetic(rt100.spec, 3.0, Enable(at_s=2.0, on=False), Enable(at_s=2.2, on=True))
+    emg_id = int(rt100.binding.inputs["emg"].message.frame_id)
+    proc = started(rt100)
+    log = tmp_path / "dlc.log"
+    pb = play(rt100, proc, trace, log, sync=True, as_fast_as_possible=True, inject={100: [(emg_id, b"\x01")]})
+    out = stop(proc)
+    assert "(wrong length 1)" in out and pb.stats.lost == 0
+    assert first_tick(pb.statuses, lambda s: s["fault_bits"] & BITS.bad_frame) == 100
+    assert all(tau(pb, k) == 0.0 for k in range(100, 200))
+    assert all(pb.statuses[k]["fault_bits"] & BITS.bad_frame for k in range(100, 200))
+    assert pb.statuses[220]["fault_bits"] == 0 and max(tau(pb, k) for k in range(240, 300)) > 0
+    replayed(rt100, log)
+
+
+def test_unknown_ids_are_ignored(rt100: Runtime, started: Any, tmp_path: Path) -> None:
+    trace = synthetic(rt100.spec, 2.0)
+    proc = started(rt100)
+    log = tmp_path / "unknown.log"
+    junk = {k: [(0x7AB, b"\xde\xad"), (0x123, bytes(8))] for k in range(50, 150)}
+    pb = play(rt100, proc, trace, log, sync=True, as_fast_as_possible=True, inject=junk)
+    out = stop(proc)
+    assert "unknown ids: 200" in out and pb.stats.lost == 0
+    assert all(s["fault_bits"] == 0 for s in pb.statuses)
+    assert max(tau(pb, k) for k in range(50, 150)) > 0
+    replayed(rt100, log)
+
+
+def test_parameter_sets_are_acked_and_out_of_range_refused(rt100: Runtime, started: Any, tmp_path: Path) -> None:
+    b = rt100.binding
+    trace = synthetic(rt100.spec, 2.0)
+    proc = started(rt100)
+    log = tmp_path / "params.blf"
+    pb = play(rt100, proc, trace, log, sync=True, as_fast_as_possible=True,
+              inject={60: [b.encode_param_set("k_myo", 99.0)], 120: [b.encode_param_set("k_myo", 20.0)]})
+    out = stop(proc)
+    k_myo = b.param_index("k_myo")
+    assert [(a["index"], a["result"]) for a in pb.acks] == [(k_myo, -2), (k_myo, 0)]
+    assert pb.statuses[60]["fault_bits"] == BITS.param_refused and pb.statuses[61]["fault_bits"] == 0
+    assert "params: applied 1, refused 1" in out
+    before = [tau(pb, k) for k in range(100, 120)]
+    after = [tau(pb, k) for k in range(120, 140)]
+    assert max(after) > max(before) * 1.5  # k_myo 10 -> 20, never 99
+    replayed(rt100, log)
+
+
+def test_disable_mid_walk_zeroes_the_torque(rt100: Runtime, started: Any, tmp_path: Path) -> None:
+    trace = synthetic(rt100.spec, 3.0, Enable(at_s=1.5, on=False))
+    proc = started(rt100)
+    log = tmp_path / "disable.log"
+    pb = play(rt100, proc, trace, log, sync=True, as_fast_as_possible=True)
+    stop(proc)
+    off = first_tick(pb.statuses, lambda s: s["tick"] > 100 and s["gait_state"] == DISABLED)
+    assert off == 150
+    assert all(tau(pb, k) == 0.0 for k in range(off, 300)) and max(tau(pb, k) for k in range(100, 150)) > 0
+    replayed(rt100, log)
+
+
+def test_client_disconnect_is_a_transport_fault(rt100: Runtime, started: Any) -> None:
+    trace = synthetic(rt100.spec, 1.5)
+    proc = started(rt100, "timer")
+    watcher = open_bus("socketcand", f"127.0.0.1:{proc.port}")  # a second client sees what follows
+    try:
+        play(rt100, proc, trace, None)
+        seen: list[can.Message] = []
+        end = time.monotonic() + 0.5
+        while time.monotonic() < end:
+            m = watcher.recv(0.05)
+            if m is not None:
+                seen.append(m)
+    finally:
+        watcher.shutdown()
+    out = stop(proc)
+    b = rt100.binding
+    cmd_ids = {int(d.command.frame_id) for d in b.drives}
+    events: list[tuple[str, Any]] = []
+    for m in seen:
+        d = b.decode_frame(m.arbitration_id, bytes(m.data))
+        if d.kind == "status":
+            events.append(("status", d.status))
+        elif m.arbitration_id in cmd_ids:
+            events.append(("command", max(d.torques.values())))
+    lost_at = next(i for i, (kind, st) in enumerate(events) if kind == "status" and st.fault_bits & BITS.transport)
+    assert any(kind == "command" and t > 0 for kind, t in events[:lost_at])  # it was assisting
+    after = [t for kind, t in events[lost_at:] if kind == "command"]
+    assert after and all(t == 0.0 for t in after)
+    assert "transport" in out

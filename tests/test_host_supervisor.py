@@ -1,0 +1,93 @@
+"""The host side's supervisor follows the C core's rules, around the compiled C and the model."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import pytest
+
+from gaitspec import ir
+from gaitspec.sim.can.steppers import CStepper, ModelStepper
+from gaitspec.sim.can.supervisor import PARAM_QUEUE, Supervisor, fault_bits, fault_names
+
+BITS = fault_bits()
+
+
+def walking(enable: bool = True, emg: float = 0.5) -> tuple[dict[str, Any], dict[str, int]]:
+    values: dict[str, Any] = {"fsr_l": [200.0] * 8, "fsr_r": [200.0] * 8, "hip_vel_l": 0.0, "hip_vel_r": 0.0,
+                              "emg": emg, "enable": 1.0 if enable else 0.0}
+    return values, dict.fromkeys(values, 0)
+
+
+@pytest.fixture(params=["model", "c"])
+def sup(request: pytest.FixtureRequest, default_spec: ir.Spec) -> Supervisor:
+    stepper = ModelStepper(default_spec) if request.param == "model" else CStepper(default_spec)
+    return Supervisor(default_spec, stepper, BITS)
+
+
+def test_torque_flows_when_enabled_and_inputs_good(sup: Supervisor) -> None:
+    r = sup.step(*walking())
+    assert r.outputs["tau_l"] == r.outputs["tau_r"] == 2.5  # 0.5 * k_myo 10 * emg 0.5
+    assert r.status == (1, 0, 0)  # double stance, no fault, tick 0
+    assert sup.step(*walking()).status[2] == 1
+
+
+def test_bad_frame_latches_zero_torque_until_enable_is_released(sup: Supervisor) -> None:
+    sup.step(*walking())
+    sup.raise_fault(BITS.bad_frame)
+    for _ in range(3):
+        r = sup.step(*walking())
+        assert r.outputs["tau_l"] == r.outputs["tau_r"] == 0.0
+        assert fault_names(r.status[1]) == ["bad_frame"]
+    r = sup.step(*walking(enable=False))  # released: the latch clears
+    assert r.status[1] == 0 and r.outputs["tau_l"] == 0.0 and r.status[0] == 0  # disabled
+    r = sup.step(*walking())
+    assert r.outputs["tau_l"] == 2.5 and r.status[1] == 0
+    assert sup.n.faults == 1 and sup.n.ticks_safe == 3
+
+
+def test_a_stale_enable_does_not_release_the_latch(sup: Supervisor) -> None:
+    sup.raise_fault(BITS.transport)
+    values, ages = walking(enable=False)
+    ages["enable"] = 1000  # not fresh: the operator's release was not seen
+    r = sup.step(values, ages)
+    assert fault_names(r.status[1]) == ["step_fault", "transport"]  # stale enable: the step faults too
+
+
+def test_parameters_between_steps_with_acks(sup: Supervisor, default_spec: ir.Spec) -> None:
+    k_myo = next(p.index for p in default_spec.params if p.name == "k_myo")
+    sup.step(*walking())
+    sup.param_request(k_myo, 20.0)
+    r = sup.step(*walking())
+    assert r.acks == [(k_myo, 0, 20.0)] and r.outputs["tau_l"] == 5.0 and r.status[1] == 0
+    sup.param_request(k_myo, 99.0)  # out of range: refused, never applied
+    sup.param_request(500, 1.0)  # no such parameter
+    r = sup.step(*walking())
+    assert r.acks == [(k_myo, -2, 99.0), (500, -1, 1.0)] and r.outputs["tau_l"] == 5.0
+    assert fault_names(r.status[1]) == ["param_refused"]
+    assert sup.step(*walking()).status[1] == 0  # the bit says "since the last tick" only
+    framework = next(p.index for p in default_spec.params if p.name == "framework")
+    sup.param_request(framework, 1.5)  # an enum takes a member index
+    assert sup.step(*walking()).acks == [(framework, -2, 1.5)]
+
+
+def test_requests_beyond_the_queue_are_refused(sup: Supervisor, default_spec: ir.Spec) -> None:
+    for _ in range(PARAM_QUEUE + 1):
+        sup.param_request(1, 12.0)
+    r = sup.step(*walking())
+    assert len(r.acks) == PARAM_QUEUE and sup.n.params_refused == 1 and fault_names(r.status[1]) == ["param_refused"]
+
+
+def test_out_of_range_input_faults_the_step_and_nan_never_reaches_the_torque(sup: Supervisor) -> None:
+    sup.step(*walking())
+    values, ages = walking(emg=2.5)
+    r = sup.step(values, ages)
+    assert r.outputs["tau_l"] == 0.0 and fault_names(r.status[1]) == ["step_fault"] and r.status[0] == 4
+    values, ages = walking(emg=float("nan"))
+    assert sup.step(values, ages).outputs["tau_r"] == 0.0
+
+
+def test_shutdown_is_safe_and_says_so(sup: Supervisor) -> None:
+    sup.step(*walking())
+    outputs, status = sup.shutdown()
+    assert outputs["tau_l"] == outputs["tau_r"] == 0.0 and fault_names(status[1]) == ["shutdown"]
