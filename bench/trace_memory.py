@@ -6,11 +6,12 @@ then runs `gaitspec simulate` on it in a child process and reads the child's pea
 operating system (getrusage of the waited-for child). Cases:
 
 - N rows at 100 Hz with the default spec (the Python model; and the compiled C with `--c`);
-- a one-hour log at 1 kHz (3.6 M rows) with the default spec set to 1 kHz.
+- a one-hour log at 1 kHz (3.6 M rows) read by the default 100 Hz spec (and, with
+  `--hour-at-1khz`, by the spec set to 1 kHz: 3.6 M ticks).
 
 Target: under 2 GB for 10 M rows. Wall times on a shared machine are indications only.
 
-    python bench/trace_memory.py [--rows N] [--c] [--no-hour]
+    python bench/trace_memory.py [--rows N] [--c] [--no-hour] [--hour-at-1khz]
 """
 
 from __future__ import annotations
@@ -73,6 +74,7 @@ def main() -> int:
     ap.add_argument("--rows", type=int, default=10_000_000, help="rows of the 100 Hz log (default: 10 M)")
     ap.add_argument("--c", action="store_true", help="also run the compiled C backend on it")
     ap.add_argument("--no-hour", action="store_true", help="skip the one-hour 1 kHz log")
+    ap.add_argument("--hour-at-1khz", action="store_true", help="also run the hour with the spec set to 1 kHz")
     args = ap.parse_args()
     results: list[Row] = []
     with tempfile.TemporaryDirectory() as tmp:
@@ -86,10 +88,13 @@ def main() -> int:
         if not args.no_hour:
             hour = d / "hour_1khz.csv"
             write_recording(hour, 3_600_000, 1000.0)
-            spec_1k = d / "carry_assist_1khz.yaml"
-            spec_1k.write_text(SPEC.read_text(encoding="utf-8").replace("\nrate_hz: 100\n", "\nrate_hz: 1000\n"),
-                               encoding="utf-8")
-            results.append(measure("1 h at 1 kHz, 1 kHz spec, python", spec_1k, hour, 3_600_000, 3_600_000, "python"))
+            results.append(measure("1 h at 1 kHz, 100 Hz spec, python", SPEC, hour, 3_600_000, 360_000, "python"))
+            if args.hour_at_1khz:
+                spec_1k = d / "carry_assist_1khz.yaml"
+                spec_1k.write_text(SPEC.read_text(encoding="utf-8").replace("\nrate_hz: 100\n", "\nrate_hz: 1000\n"),
+                                   encoding="utf-8")
+                results.append(measure("1 h at 1 kHz, 1 kHz spec, python", spec_1k, hour, 3_600_000, 3_600_000,
+                                       "python"))
     print("| case | rows | file MB | ticks | peak RSS MB | wall s |")
     print("|---|---:|---:|---:|---:|---:|")
     for r in results:

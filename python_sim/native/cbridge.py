@@ -288,7 +288,7 @@ def trace_arrays(spec: ir.Spec, trace: Trace) -> tuple[np.ndarray, np.ndarray]:
         if i.kind is ir.Ty.BOOL:
             v = ((v != 0) & ~np.isnan(v)).astype(real)
         else:
-            v = v.astype(real)
+            v = np.asarray(v, dtype=real)  # no copy when the trace already holds the real type
         cols.append(v.reshape(ticks, i.width))
         # Ages are uint32 in a trace; clipping keeps the fresh/stale verdict of wider integers.
         ages.append(np.clip(np.asarray(trace.ages_ms[i.name]).astype(np.int64), 0, _U32_MAX).astype(np.uint32))
