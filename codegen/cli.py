@@ -62,6 +62,8 @@ def cmd_generate(args: argparse.Namespace) -> int:
 
     spec = spec_of(args)
     c_dir, py_dir = generate_dirs(args)
+    if args.can and c_dir is None:
+        raise UsageError("generate --can writes the CAN glue beside the C: give --c-dir or -o as well")
     for d, what in ((c_dir, "C folder"), (py_dir, "Python model folder")):
         if d is not None:
             check_output_dir(d, what)
@@ -71,7 +73,8 @@ def cmd_generate(args: argparse.Namespace) -> int:
     if py_dir is not None:
         files[py_dir / f"{spec.name}.py"] = generate_python(spec, cited(args.spec))
     if args.can:
-        files.update(cli_can.generate_can(spec, args.spec, args.can, c_dir or Path(".")))
+        assert c_dir is not None
+        files.update(cli_can.generate_can(spec, args.spec, args.can, c_dir))
     for f in write_files(files):
         print(f"wrote {f}")
     return EXIT_OK

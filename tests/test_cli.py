@@ -250,3 +250,9 @@ def test_an_unexpected_exception_is_an_internal_error(monkeypatch: pytest.Monkey
     assert main(["validate", str(DEFAULT_SPEC)]) == 3
     err = capsys.readouterr().err
     assert "gaitspec: internal error: ZeroDivisionError: seeded" in err and "Traceback" not in err
+
+
+def test_generate_can_glue_needs_a_c_folder(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    binding = ROOT / "spec" / "bindings" / "can_carry_assist.yaml"
+    assert main(["generate", str(DEFAULT_SPEC), "--py-dir", str(tmp_path / "py"), "--can", str(binding)]) == 2
+    assert "give --c-dir or -o as well" in capsys.readouterr().err and _tree(tmp_path) == []
