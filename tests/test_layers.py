@@ -24,6 +24,12 @@ def test_the_import_contract_holds() -> None:
     assert "2 kept, 0 broken" in proc.stdout
 
 
+def test_ci_checks_the_contract_before_the_tests() -> None:
+    steps = [line for line in (ROOT / ".ci" / "run").read_text().splitlines() if line and not line.startswith("#")]
+    order = ["./setup.sh", "ruff check .", ".ci/typecheck", ".ci/import-contract", "python3 -m pytest"]
+    assert [s for s in steps if s in order] == order
+
+
 def _copy(tmp: Path) -> Path:
     """The package's sources (no data) and the contract, as another checkout."""
     skip = shutil.ignore_patterns("__pycache__", "data", "*.csv", "*.png")
