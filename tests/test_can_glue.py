@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 import pytest
-from hypothesis import given
+from hypothesis import example, given
 from hypothesis import strategies as st
 
 from gaitspec.can import CanBinding, CanStatus, ak_mit, load_can_binding
@@ -144,6 +144,10 @@ torque = st.floats(width=32, allow_nan=True, allow_infinity=True) | st.floats(-6
 
 
 @given(torque, torque, st.integers(0, 255), st.integers(0, U32), st.integers(0, U32))
+@example(40.0, -40.0, 4, 0, 0)  # at the own frame's range: sent as is
+@example(40.5, -41.0, 4, 0, 10)  # beyond it: saturated
+@example(18.0, 18.01, 1, 0, 1)  # at and beyond the AK80-9 torque range
+@example(math.nan, math.inf, 0, 0xFFFF_FFFF, U32)
 def test_tx_equals_the_python_codec_and_saturates(tl: float, tr: float, gait: int, faults: int, tick: int) -> None:
     for name in ("own", "ak", "mixed"):
         g = glue(name)
