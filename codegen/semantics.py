@@ -107,3 +107,99 @@ def shape_members(ramp: ir.Ramp) -> list[str]:
 # (1 - cos(pi s)) / 2 = 1/2 + sin(pi (s - 1/2)) / 2 without a libm call.
 SIN_COEFFS = (1.0, -1.0 / 6, 1.0 / 120, -1.0 / 5040, 1.0 / 362880, -1.0 / 39916800)
 PI = 3.141592653589793
+
+
+# ---------------------------------------------------------------- what a tick needs to compute
+
+
+def _holds(e: ir.Expr) -> str | None:
+    """A short name for what an expression holds, when it is a plain reference."""
+    if isinstance(e, ir.SignalRef):
+        return e.signal.name
+    if isinstance(e, ir.InputElem):
+        return e.input.name if e.elem is None else f"{e.input.name}_{e.elem}"
+    if isinstance(e, ir.ParamRef):
+        return e.param.name
+    return None
+
+
+def slot_names(spec: ir.Spec) -> tuple[list[str], list[str]]:
+    """Readable names of the prev() and lowpass() slots, from what they hold.
+
+    `prev(hv_r)` is `prev_hv_r`, `prev(prev(hv_l))` is `prev2_hv_l`, a signal that is a low-pass
+    filter names its slot (`lp_hv_l`); anything else is named after the signal it sits in.
+    Every name is unique (a clash takes the slot number as a suffix).
+    """
+    prev: dict[int, str] = {}
+    lp: dict[int, str] = {}
+    used: set[str] = set()
+
+    def unique(name: str, slot: int) -> str:
+        if name in used:
+            name = f"{name}_{slot}"
+        used.add(name)
+        return name
+
+    for sig in spec.signals:
+        for node in ir.walk(sig.expr):  # post-order: an inner prev() is named before an outer one
+            if isinstance(node, ir.Prev) and node.slot not in prev:
+                base = _holds(node.arg)
+                if isinstance(node.arg, ir.Prev) and node.arg.slot in prev:
+                    inner = prev[node.arg.slot]
+                    head, _, rest = inner.partition("_")
+                    depth = int(head[4:] or "1") + 1
+                    name = f"prev{depth}_{rest}"
+                else:
+                    name = f"prev_{base or sig.name}"
+                prev[node.slot] = unique(name, node.slot)
+            elif isinstance(node, ir.LowPass) and node.slot not in lp:
+                base = sig.name if node is sig.expr else (_holds(node.arg) or sig.name)
+                lp[node.slot] = unique(f"lp_{base}", node.slot)
+    prev_names = [prev.get(k, f"prev_{k}") for k in range(len(spec.prev_slots))]
+    lp_names = [lp.get(k, f"lp_{k}") for k in range(spec.lowpass_slots)]
+    return prev_names, lp_names
+
+
+def _root_exprs(spec: ir.Spec) -> list[ir.Expr]:
+    roots: list[ir.Expr] = []
+    for m in spec.machines:
+        roots += [t.guard for t in m.transitions]
+        roots += [e for st in m.states for e in st.outs.values()]
+    roots += [o.expr for o in spec.outputs]
+    roots += [inv.expr for inv in spec.invariants]
+    return roots
+
+
+def live_signals(spec: ir.Spec) -> set[str]:
+    """Signals whose value a guard, a state output, an output or an invariant reads (directly or
+    through other signals). The rest need not be computed: their prev() and lowpass() slots are
+    advanced only if a live expression reads them too."""
+    by_name = {s.name: s for s in spec.signals}
+    live: set[str] = set()
+    todo = list(_root_exprs(spec))
+    while todo:
+        for node in ir.walk(todo.pop()):
+            if isinstance(node, ir.SignalRef) and node.signal.name not in live:
+                live.add(node.signal.name)
+                todo.append(by_name[node.signal.name].expr)
+    return live
+
+
+def live_slots(spec: ir.Spec) -> tuple[set[int], set[int]]:
+    """The prev() and lowpass() slots some live expression reads."""
+    live = live_signals(spec)
+    prev: set[int] = set()
+    lp: set[int] = set()
+    exprs = _root_exprs(spec) + [s.expr for s in spec.signals if s.name in live]
+    for e in exprs:
+        for node in ir.walk(e):
+            if isinstance(node, ir.Prev):
+                prev.add(node.slot)
+            elif isinstance(node, ir.LowPass):
+                lp.add(node.slot)
+    return prev, lp
+
+
+def timed(m: ir.Machine) -> bool:
+    """Whether any transition of the machine waits (`after`): only then is its tick counter read."""
+    return any(t.after is not None for t in m.transitions)

@@ -6,9 +6,23 @@
  * Carrying assistance with gait-phase dependent torque allocation.
  */
 
+/* gcc in ISO mode (-std=c99) does not contract; clang needs to be told (and honours this). */
+#if defined(__clang__)
+#pragma STDC FP_CONTRACT OFF
+#endif
+
+#include <stddef.h>
+
 #include "carry_assist.h"
 
-/* ceil(ms * rate / 1000) in double precision, saturated to uint32 (common.ms_to_ticks). */
+/* Static size contract: the fields of each struct follow one another without padding (they are
+ * ordered by alignment). A build where this fails has an unusual ABI: the array size becomes -1. */
+typedef char carry_assist_inputs_unpadded[offsetof(carry_assist_inputs, enable) == 100u ? 1 : -1];
+typedef char carry_assist_params_unpadded[offsetof(carry_assist_params, ramp) == 75u ? 1 : -1];
+typedef char carry_assist_state_unpadded[offsetof(carry_assist_state, started__) == 75u ? 1 : -1];
+typedef char carry_assist_outputs_unpadded[offsetof(carry_assist_outputs, violated__) == 16u ? 1 : -1];
+
+/* ceil(ms * rate / 1000) in double precision, saturated to uint32 (semantics.ms_to_ticks). */
 static uint32_t gs_ms_to_ticks(double ms)
 {
     const double t = ms * 100.0 / 1000.0;
@@ -23,13 +37,15 @@ static uint32_t gs_ms_to_ticks(double ms)
     return ((double)n < t) ? n + 1u : n;
 }
 
-/* dt / (tau + dt) in double precision (common.lowpass_alpha). */
+/* dt / (tau + dt) in double precision (semantics.lowpass_alpha). */
 static double gs_alpha(double tau_ms)
 {
     const double dt_ms = 1000.0 / 100.0;
     return dt_ms / (tau_ms + dt_ms);
 }
 
+/* Neither infinite nor NaN: x - x is 0 only then (no libm, and no -ffinite-math-only). */
+static inline bool gs_is_finite(float x) { return (x - x) == 0.0f; }
 static inline float gs_clamp(float x, float lo, float hi) { return x < lo ? lo : (x > hi ? hi : x); }
 /* Every element within [lo, hi] (false for NaN). */
 static inline bool gs_all_in(const float *x, uint32_t n, float lo, float hi)
@@ -42,15 +58,65 @@ static inline bool gs_all_in(const float *x, uint32_t n, float lo, float hi)
     }
     return true;
 }
-static inline float gs_smoothstep(float x) { return x * x * (3.0f - 2.0f * x); }
-static inline float gs_minjerk(float x) { return x * x * x * (10.0f + x * (6.0f * x - 15.0f)); }
-/* (1 - cos(pi x)) / 2 = 1/2 + sin(pi (x - 1/2)) / 2, sin as an odd Taylor polynomial. */
-static inline float gs_cosine(float x)
+/* ramp shapes, by code */
+enum {
+    GS_SHAPE_NONE = 0,
+    GS_SHAPE_LINEAR = 1,
+    GS_SHAPE_SMOOTHSTEP = 2,
+    GS_SHAPE_MINJERK = 3,
+    GS_SHAPE_COSINE = 4
+};
+
+/* The shape on [0, 1], a polynomial in Horner form (no libm), evaluated in the model's order. */
+static inline float gs_shape(uint8_t shape, float x)
 {
-    const float u = 3.1415927f * (x - 0.5f);
-    const float u2 = u * u;
-    const float sn = u * (1.0f + u2 * ((-0.16666667f) + u2 * (0.008333334f + u2 * ((-1.984127e-04f) + u2 * (2.7557319e-06f + u2 * (-2.5052108e-08f))))));
-    return 0.5f + 0.5f * sn;
+    switch (shape) {
+    case GS_SHAPE_NONE:
+        return 1.0f; /* reached only if the shape is switched to none mid-ramp: jump */
+    case GS_SHAPE_LINEAR:
+        return x;
+    case GS_SHAPE_SMOOTHSTEP:
+        return x * x * (3.0f - 2.0f * x);
+    case GS_SHAPE_MINJERK:
+        return x * x * x * (10.0f + x * (6.0f * x - 15.0f));
+    default: /* GS_SHAPE_COSINE */
+    {
+        /* (1 - cos(pi x)) / 2 = 1/2 + sin(pi (x - 1/2)) / 2, sin as an odd Taylor polynomial */
+        const float u = 3.1415927f * (x - 0.5f);
+        const float u2 = u * u;
+        const float sn = u
+                * (1.0f + u2
+                          * (-0.16666667f + u2
+                                    * (0.008333334f + u2
+                                              * (-1.984127e-04f + u2 * (2.7557319e-06f + u2 * -2.5052108e-08f)))));
+        return 0.5f + 0.5f * sn;
+    }
+    }
+}
+
+/* One tick of a ramped output (docs/semantics.md): a new target starts from the current value and
+ * takes `on` ticks upward, `off` downward; returns the ramped value. */
+static inline float gs_ramp(carry_assist_ramp *r, float v, bool first, uint8_t shape, uint32_t on, uint32_t off)
+{
+    if (first) {
+        r->y = v;
+        r->start = v;
+        r->target = v;
+    } else if (v != r->target) {
+        r->start = r->y;
+        r->target = v;
+        r->k = 0u;
+        r->n = (shape == GS_SHAPE_NONE) ? 0u : (v > r->start ? on : off);
+    }
+    if (r->k < r->n) {
+        r->k++;
+    }
+    if (r->k >= r->n) {
+        r->y = v;
+    } else {
+        r->y = r->start + (v - r->start) * gs_shape(shape, (float)r->k / (float)r->n);
+    }
+    return r->y;
 }
 
 void carry_assist_params_init(carry_assist_params *p)
@@ -201,29 +267,70 @@ int carry_assist_set_param(carry_assist_params *p, carry_assist_param_id id, dou
 
 void carry_assist_init(carry_assist_state *s)
 {
-    s->leg_l = CARRY_ASSIST_LEG_L_STANCE;
     s->leg_l__ticks = 0u;
-    s->leg_r = CARRY_ASSIST_LEG_R_STANCE;
     s->leg_r__ticks = 0u;
+    s->prev_hv_r = 0.0f;
+    s->prev_hv_l = 0.0f;
+    s->prev2_hv_l = 0.0f;
+    s->prev2_hv_r = 0.0f;
+    s->lp_hv_l = 0.0f;
+    s->lp_hv_r = 0.0f;
+    s->ramp_k_l.y = 0.0f;
+    s->ramp_k_l.start = 0.0f;
+    s->ramp_k_l.target = 0.0f;
+    s->ramp_k_l.k = 0u;
+    s->ramp_k_l.n = 0u;
+    s->ramp_k_r.y = 0.0f;
+    s->ramp_k_r.start = 0.0f;
+    s->ramp_k_r.target = 0.0f;
+    s->ramp_k_r.k = 0u;
+    s->ramp_k_r.n = 0u;
+    s->leg_l = CARRY_ASSIST_LEG_L_STANCE;
+    s->leg_r = CARRY_ASSIST_LEG_R_STANCE;
     s->gait = CARRY_ASSIST_GAIT_DISABLED;
-    s->gait__ticks = 0u;
-    s->prev__0 = 0.0f;
-    s->prev__1 = 0.0f;
-    s->prev__2 = 0.0f;
-    s->prev__3 = 0.0f;
-    s->lp__[0] = 0.0f;
-    s->lp__[1] = 0.0f;
-    s->ramp__y[0] = 0.0f;
-    s->ramp__start[0] = 0.0f;
-    s->ramp__target[0] = 0.0f;
-    s->ramp__k[0] = 0u;
-    s->ramp__n[0] = 0u;
-    s->ramp__y[1] = 0.0f;
-    s->ramp__start[1] = 0.0f;
-    s->ramp__target[1] = 0.0f;
-    s->ramp__k[1] = 0u;
-    s->ramp__n[1] = 0u;
     s->started__ = false;
+}
+
+const char *carry_assist_leg_l_state_name(uint8_t state)
+{
+    switch (state) {
+    case CARRY_ASSIST_LEG_L_STANCE:
+        return "stance";
+    case CARRY_ASSIST_LEG_L_SWING:
+        return "swing";
+    default:
+        return "?";
+    }
+}
+
+const char *carry_assist_leg_r_state_name(uint8_t state)
+{
+    switch (state) {
+    case CARRY_ASSIST_LEG_R_STANCE:
+        return "stance";
+    case CARRY_ASSIST_LEG_R_SWING:
+        return "swing";
+    default:
+        return "?";
+    }
+}
+
+const char *carry_assist_gait_state_name(uint8_t state)
+{
+    switch (state) {
+    case CARRY_ASSIST_GAIT_DISABLED:
+        return "disabled";
+    case CARRY_ASSIST_GAIT_DOUBLE_STANCE:
+        return "double_stance";
+    case CARRY_ASSIST_GAIT_SINGLE_STANCE_L:
+        return "single_stance_l";
+    case CARRY_ASSIST_GAIT_SINGLE_STANCE_R:
+        return "single_stance_r";
+    case CARRY_ASSIST_GAIT_FAULT:
+        return "fault";
+    default:
+        return "?";
+    }
 }
 
 /* input fsr_l valid: fresh, finite and within range, spec/carry_assist.yaml:11 */
@@ -241,13 +348,13 @@ static inline bool gs_valid_fsr_r(const carry_assist_inputs *in)
 /* input hip_vel_l valid: fresh, finite and within range, spec/carry_assist.yaml:13 */
 static inline bool gs_valid_hip_vel_l(const carry_assist_inputs *in)
 {
-    return in->hip_vel_l_age_ms <= 30u && in->hip_vel_l >= (-1000.0f) && in->hip_vel_l <= 1000.0f;
+    return in->hip_vel_l_age_ms <= 30u && in->hip_vel_l >= -1000.0f && in->hip_vel_l <= 1000.0f;
 }
 
 /* input hip_vel_r valid: fresh, finite and within range, spec/carry_assist.yaml:14 */
 static inline bool gs_valid_hip_vel_r(const carry_assist_inputs *in)
 {
-    return in->hip_vel_r_age_ms <= 30u && in->hip_vel_r >= (-1000.0f) && in->hip_vel_r <= 1000.0f;
+    return in->hip_vel_r_age_ms <= 30u && in->hip_vel_r >= -1000.0f && in->hip_vel_r <= 1000.0f;
 }
 
 /* input emg valid: fresh, finite and within range, spec/carry_assist.yaml:15 */
@@ -265,73 +372,75 @@ static inline bool gs_valid_enable(const carry_assist_inputs *in)
 /* signal back_l, spec/carry_assist.yaml:44 */
 static inline float gs_sig_back_l(const carry_assist_inputs *in, bool sig__fs2)
 {
-    return sig__fs2 ? in->fsr_l[0] : (((in->fsr_l[0] + in->fsr_l[1]) + in->fsr_l[2]) + in->fsr_l[3]);
+    return sig__fs2 ? in->fsr_l[0] : in->fsr_l[0] + in->fsr_l[1] + in->fsr_l[2] + in->fsr_l[3];
 }
 
 /* signal front_l, spec/carry_assist.yaml:45 */
 static inline float gs_sig_front_l(const carry_assist_inputs *in, bool sig__fs2)
 {
-    return sig__fs2 ? in->fsr_l[6] : (((in->fsr_l[4] + in->fsr_l[5]) + in->fsr_l[6]) + in->fsr_l[7]);
+    return sig__fs2 ? in->fsr_l[6] : in->fsr_l[4] + in->fsr_l[5] + in->fsr_l[6] + in->fsr_l[7];
 }
 
 /* signal back_r, spec/carry_assist.yaml:46 */
 static inline float gs_sig_back_r(const carry_assist_inputs *in, bool sig__fs2)
 {
-    return sig__fs2 ? in->fsr_r[0] : (((in->fsr_r[0] + in->fsr_r[1]) + in->fsr_r[2]) + in->fsr_r[3]);
+    return sig__fs2 ? in->fsr_r[0] : in->fsr_r[0] + in->fsr_r[1] + in->fsr_r[2] + in->fsr_r[3];
 }
 
 /* signal front_r, spec/carry_assist.yaml:47 */
 static inline float gs_sig_front_r(const carry_assist_inputs *in, bool sig__fs2)
 {
-    return sig__fs2 ? in->fsr_r[6] : (((in->fsr_r[4] + in->fsr_r[5]) + in->fsr_r[6]) + in->fsr_r[7]);
+    return sig__fs2 ? in->fsr_r[6] : in->fsr_r[4] + in->fsr_r[5] + in->fsr_r[6] + in->fsr_r[7];
 }
 
 /* signal load_l, spec/carry_assist.yaml:54 */
 static inline bool gs_sig_load_l(const carry_assist_inputs *in, float sig__f_on, bool sig__fs2)
 {
-    return (gs_sig_back_l(in, sig__fs2) > sig__f_on) || (gs_sig_front_l(in, sig__fs2) > sig__f_on);
+    return gs_sig_back_l(in, sig__fs2) > sig__f_on || gs_sig_front_l(in, sig__fs2) > sig__f_on;
 }
 
 /* signal unload_l, spec/carry_assist.yaml:55 */
 static inline bool gs_sig_unload_l(const carry_assist_inputs *in, float sig__f_off, bool sig__fs2)
 {
-    return (gs_sig_back_l(in, sig__fs2) + gs_sig_front_l(in, sig__fs2)) < sig__f_off;
+    return gs_sig_back_l(in, sig__fs2) + gs_sig_front_l(in, sig__fs2) < sig__f_off;
 }
 
 /* signal load_r, spec/carry_assist.yaml:56 */
 static inline bool gs_sig_load_r(const carry_assist_inputs *in, float sig__f_on, bool sig__fs2)
 {
-    return (gs_sig_back_r(in, sig__fs2) > sig__f_on) || (gs_sig_front_r(in, sig__fs2) > sig__f_on);
+    return gs_sig_back_r(in, sig__fs2) > sig__f_on || gs_sig_front_r(in, sig__fs2) > sig__f_on;
 }
 
 /* signal unload_r, spec/carry_assist.yaml:57 */
 static inline bool gs_sig_unload_r(const carry_assist_inputs *in, float sig__f_off, bool sig__fs2)
 {
-    return (gs_sig_back_r(in, sig__fs2) + gs_sig_front_r(in, sig__fs2)) < sig__f_off;
+    return gs_sig_back_r(in, sig__fs2) + gs_sig_front_r(in, sig__fs2) < sig__f_off;
 }
 
 /* signal cross_l, spec/carry_assist.yaml:63 */
-static inline bool gs_sig_cross_l(const carry_assist_params *p, float prev__0, float sig__hv_r)
+static inline bool gs_sig_cross_l(const carry_assist_params *p, float prev_hv_r, float sig__hv_r)
 {
-    return (p->stance_cross == CARRY_ASSIST_STANCE_CROSS_UPWARD) ? ((prev__0 < 0.0f) && (sig__hv_r >= 0.0f)) : ((prev__0 > 0.0f) && (sig__hv_r <= 0.0f));
+    return p->stance_cross == CARRY_ASSIST_STANCE_CROSS_UPWARD ? prev_hv_r < 0.0f && sig__hv_r >= 0.0f : prev_hv_r
+            > 0.0f && sig__hv_r <= 0.0f;
 }
 
 /* signal cross_r, spec/carry_assist.yaml:64 */
-static inline bool gs_sig_cross_r(const carry_assist_params *p, float prev__1, float sig__hv_l)
+static inline bool gs_sig_cross_r(const carry_assist_params *p, float prev_hv_l, float sig__hv_l)
 {
-    return (p->stance_cross == CARRY_ASSIST_STANCE_CROSS_UPWARD) ? ((prev__1 < 0.0f) && (sig__hv_l >= 0.0f)) : ((prev__1 > 0.0f) && (sig__hv_l <= 0.0f));
+    return p->stance_cross == CARRY_ASSIST_STANCE_CROSS_UPWARD ? prev_hv_l < 0.0f && sig__hv_l >= 0.0f : prev_hv_l
+            > 0.0f && sig__hv_l <= 0.0f;
 }
 
 /* signal peak_l, spec/carry_assist.yaml:66 */
-static inline bool gs_sig_peak_l(const carry_assist_params *p, float prev__1, float prev__2, float sig__hv_l)
+static inline bool gs_sig_peak_l(const carry_assist_params *p, float prev2_hv_l, float prev_hv_l, float sig__hv_l)
 {
-    return ((prev__1 >= p->peak_min) && (prev__1 > prev__2)) && (sig__hv_l <= prev__1);
+    return prev_hv_l >= p->peak_min && prev_hv_l > prev2_hv_l && sig__hv_l <= prev_hv_l;
 }
 
 /* signal peak_r, spec/carry_assist.yaml:67 */
-static inline bool gs_sig_peak_r(const carry_assist_params *p, float prev__0, float prev__3, float sig__hv_r)
+static inline bool gs_sig_peak_r(const carry_assist_params *p, float prev2_hv_r, float prev_hv_r, float sig__hv_r)
 {
-    return ((prev__0 >= p->peak_min) && (prev__0 > prev__3)) && (sig__hv_r <= prev__0);
+    return prev_hv_r >= p->peak_min && prev_hv_r > prev2_hv_r && sig__hv_r <= prev_hv_r;
 }
 
 /* signal feet_ok, spec/carry_assist.yaml:68 */
@@ -349,58 +458,54 @@ static inline bool gs_sig_hips_ok(const carry_assist_inputs *in)
 /* signal sensors_ok, spec/carry_assist.yaml:70: the inputs the chosen framework needs are fresh, finite and in range */
 static inline bool gs_sig_sensors_ok(const carry_assist_inputs *in, bool sig__av)
 {
-    return (gs_valid_emg(in) && gs_valid_enable(in)) && (sig__av ? gs_sig_hips_ok(in) : gs_sig_feet_ok(in));
+    return gs_valid_emg(in) && gs_valid_enable(in) && (sig__av ? gs_sig_hips_ok(in) : gs_sig_feet_ok(in));
 }
 
-void carry_assist_step(carry_assist_state *s, const carry_assist_params *p, const carry_assist_inputs *in, carry_assist_outputs *out)
+void carry_assist_step(carry_assist_state *s, const carry_assist_params *p, const carry_assist_inputs *in,
+          carry_assist_outputs *out)
 {
     const bool first = !s->started__;
-    /* inputs: fresh (age within the deadline), finite and within range */
     /* signals, in declared order */
-    const bool sig__fs8 = (p->framework == CARRY_ASSIST_FRAMEWORK_FOOT_SENSORS); /* spec/carry_assist.yaml:41 */
-    const bool sig__fs2 = (p->framework == CARRY_ASSIST_FRAMEWORK_FOOT_SENSORS_2); /* spec/carry_assist.yaml:42 */
-    const bool sig__av = (p->framework == CARRY_ASSIST_FRAMEWORK_ACTUATORS_VELOCITY); /* spec/carry_assist.yaml:43 */
+    const bool sig__fs2 = p->framework == CARRY_ASSIST_FRAMEWORK_FOOT_SENSORS_2; /* spec/carry_assist.yaml:42 */
+    const bool sig__av = p->framework == CARRY_ASSIST_FRAMEWORK_ACTUATORS_VELOCITY; /* spec/carry_assist.yaml:43 */
     /* signal back_l, spec/carry_assist.yaml:44: gs_sig_back_l(), evaluated where machine leg_l needs it */
     /* signal front_l, spec/carry_assist.yaml:45: gs_sig_front_l(), evaluated where machine leg_l needs it */
     /* signal back_r, spec/carry_assist.yaml:46: gs_sig_back_r(), evaluated where machine leg_r needs it */
     /* signal front_r, spec/carry_assist.yaml:47: gs_sig_front_r(), evaluated where machine leg_r needs it */
-    const float sig__f_on = (sig__fs2 ? p->fsr2_on : p->fsr_on); /* spec/carry_assist.yaml:48 */
-    const float sig__f_off = (sig__fs2 ? p->fsr2_off : p->fsr_off); /* spec/carry_assist.yaml:49 */
+    const float sig__f_on = sig__fs2 ? p->fsr2_on : p->fsr_on; /* spec/carry_assist.yaml:48 */
+    const float sig__f_off = sig__fs2 ? p->fsr2_off : p->fsr_off; /* spec/carry_assist.yaml:49 */
     /* signal load_l, spec/carry_assist.yaml:54: gs_sig_load_l(), evaluated where machine leg_l needs it */
     /* signal unload_l, spec/carry_assist.yaml:55: gs_sig_unload_l(), evaluated where machine leg_l needs it */
     /* signal load_r, spec/carry_assist.yaml:56: gs_sig_load_r(), evaluated where machine leg_r needs it */
     /* signal unload_r, spec/carry_assist.yaml:57: gs_sig_unload_r(), evaluated where machine leg_r needs it */
-    const float sig__sgn = ((p->hip_sign == CARRY_ASSIST_HIP_SIGN_FLEXION_POSITIVE) ? 1.0f : (-1.0f)); /* spec/carry_assist.yaml:59 */
-    const float lx__0 = (sig__sgn * in->hip_vel_l); /* lowpass(), spec/carry_assist.yaml:60 */
-    const float ly__0 = s->lp__[0];
-    const float lp__0 = (first || !((ly__0 - ly__0) == 0.0f)) ? lx__0 : ly__0 + p->hip_lp_ms__alpha * (lx__0 - ly__0);
-    s->lp__[0] = lp__0;
-    const float sig__hv_l = lp__0; /* spec/carry_assist.yaml:60 */
-    const float lx__1 = (sig__sgn * in->hip_vel_r); /* lowpass(), spec/carry_assist.yaml:61 */
-    const float ly__1 = s->lp__[1];
-    const float lp__1 = (first || !((ly__1 - ly__1) == 0.0f)) ? lx__1 : ly__1 + p->hip_lp_ms__alpha * (lx__1 - ly__1);
-    s->lp__[1] = lp__1;
-    const float sig__hv_r = lp__1; /* spec/carry_assist.yaml:61 */
-    const float px__0 = sig__hv_r; /* prev(), spec/carry_assist.yaml:63 */
-    const float prev__0 = first ? px__0 : s->prev__0;
-    s->prev__0 = px__0;
+    /* spec/carry_assist.yaml:59 */
+    const float sig__sgn = p->hip_sign == CARRY_ASSIST_HIP_SIGN_FLEXION_POSITIVE ? 1.0f : -1.0f;
+    const float lp_hv_l__in = sig__sgn * in->hip_vel_l; /* lowpass(), spec/carry_assist.yaml:60 */
+    const float lp_hv_l = (first || !gs_is_finite(s->lp_hv_l)) ? lp_hv_l__in
+        : s->lp_hv_l + p->hip_lp_ms__alpha * (lp_hv_l__in - s->lp_hv_l);
+    s->lp_hv_l = lp_hv_l;
+    const float sig__hv_l = lp_hv_l; /* spec/carry_assist.yaml:60 */
+    const float lp_hv_r__in = sig__sgn * in->hip_vel_r; /* lowpass(), spec/carry_assist.yaml:61 */
+    const float lp_hv_r = (first || !gs_is_finite(s->lp_hv_r)) ? lp_hv_r__in
+        : s->lp_hv_r + p->hip_lp_ms__alpha * (lp_hv_r__in - s->lp_hv_r);
+    s->lp_hv_r = lp_hv_r;
+    const float sig__hv_r = lp_hv_r; /* spec/carry_assist.yaml:61 */
+    const float prev_hv_r = first ? sig__hv_r : s->prev_hv_r; /* prev(), spec/carry_assist.yaml:63 */
+    s->prev_hv_r = sig__hv_r;
     /* signal cross_l, spec/carry_assist.yaml:63: gs_sig_cross_l(), evaluated where machine leg_l needs it */
-    const float px__1 = sig__hv_l; /* prev(), spec/carry_assist.yaml:64 */
-    const float prev__1 = first ? px__1 : s->prev__1;
-    s->prev__1 = px__1;
+    const float prev_hv_l = first ? sig__hv_l : s->prev_hv_l; /* prev(), spec/carry_assist.yaml:64 */
+    s->prev_hv_l = sig__hv_l;
     /* signal cross_r, spec/carry_assist.yaml:64: gs_sig_cross_r(), evaluated where machine leg_r needs it */
-    const float px__2 = prev__1; /* prev(), spec/carry_assist.yaml:66 */
-    const float prev__2 = first ? px__2 : s->prev__2;
-    s->prev__2 = px__2;
+    const float prev2_hv_l = first ? prev_hv_l : s->prev2_hv_l; /* prev(), spec/carry_assist.yaml:66 */
+    s->prev2_hv_l = prev_hv_l;
     /* signal peak_l, spec/carry_assist.yaml:66: gs_sig_peak_l(), evaluated where machine leg_l needs it */
-    const float px__3 = prev__0; /* prev(), spec/carry_assist.yaml:67 */
-    const float prev__3 = first ? px__3 : s->prev__3;
-    s->prev__3 = px__3;
+    const float prev2_hv_r = first ? prev_hv_r : s->prev2_hv_r; /* prev(), spec/carry_assist.yaml:67 */
+    s->prev2_hv_r = prev_hv_r;
     /* signal peak_r, spec/carry_assist.yaml:67: gs_sig_peak_r(), evaluated where machine leg_r needs it */
     /* signal feet_ok, spec/carry_assist.yaml:68: gs_sig_feet_ok(), evaluated where machine gait needs it */
     /* signal hips_ok, spec/carry_assist.yaml:69: gs_sig_hips_ok(), evaluated where machine gait needs it */
     /* signal sensors_ok, spec/carry_assist.yaml:70: gs_sig_sensors_ok(), evaluated where machine gait needs it */
-    const float sig__tau_exo = (p->k_myo * gs_clamp((in->emg / p->emg_max), 0.0f, 1.0f)); /* spec/carry_assist.yaml:71 */
+    const float sig__tau_exo = p->k_myo * gs_clamp(in->emg / p->emg_max, 0.0f, 1.0f); /* spec/carry_assist.yaml:71 */
     /* machine leg_l, spec/carry_assist.yaml:74 */
     uint8_t st__leg_l = s->leg_l;
     {
@@ -410,22 +515,22 @@ void carry_assist_step(carry_assist_state *s, const carry_assist_params *p, cons
         }
         switch (st__leg_l) {
         case CARRY_ASSIST_LEG_L_STANCE:
-            if (t >= p->debounce_ms__ticks && ((!sig__av) && gs_sig_unload_l(in, sig__f_off, sig__fs2))) {
+            if (t >= p->debounce_ms__ticks && !sig__av && gs_sig_unload_l(in, sig__f_off, sig__fs2)) {
                 /* -> swing, spec/carry_assist.yaml:82: not av and unload_l */
                 st__leg_l = CARRY_ASSIST_LEG_L_SWING;
                 t = 0u;
-            } else if (t >= p->debounce_ms__ticks && (sig__av && gs_sig_peak_l(p, prev__1, prev__2, sig__hv_l))) {
+            } else if (t >= p->debounce_ms__ticks && sig__av && gs_sig_peak_l(p, prev2_hv_l, prev_hv_l, sig__hv_l)) {
                 /* -> swing, spec/carry_assist.yaml:84: av and peak_l */
                 st__leg_l = CARRY_ASSIST_LEG_L_SWING;
                 t = 0u;
             }
             break;
         case CARRY_ASSIST_LEG_L_SWING:
-            if (t >= p->debounce_ms__ticks && ((!sig__av) && gs_sig_load_l(in, sig__f_on, sig__fs2))) {
+            if (t >= p->debounce_ms__ticks && !sig__av && gs_sig_load_l(in, sig__f_on, sig__fs2)) {
                 /* -> stance, spec/carry_assist.yaml:81: not av and load_l */
                 st__leg_l = CARRY_ASSIST_LEG_L_STANCE;
                 t = 0u;
-            } else if (t >= p->debounce_ms__ticks && (sig__av && gs_sig_cross_l(p, prev__0, sig__hv_r))) {
+            } else if (t >= p->debounce_ms__ticks && sig__av && gs_sig_cross_l(p, prev_hv_r, sig__hv_r)) {
                 /* -> stance, spec/carry_assist.yaml:83: av and cross_l */
                 st__leg_l = CARRY_ASSIST_LEG_L_STANCE;
                 t = 0u;
@@ -448,22 +553,22 @@ void carry_assist_step(carry_assist_state *s, const carry_assist_params *p, cons
         }
         switch (st__leg_r) {
         case CARRY_ASSIST_LEG_R_STANCE:
-            if (t >= p->debounce_ms__ticks && ((!sig__av) && gs_sig_unload_r(in, sig__f_off, sig__fs2))) {
+            if (t >= p->debounce_ms__ticks && !sig__av && gs_sig_unload_r(in, sig__f_off, sig__fs2)) {
                 /* -> swing, spec/carry_assist.yaml:93: not av and unload_r */
                 st__leg_r = CARRY_ASSIST_LEG_R_SWING;
                 t = 0u;
-            } else if (t >= p->debounce_ms__ticks && (sig__av && gs_sig_peak_r(p, prev__0, prev__3, sig__hv_r))) {
+            } else if (t >= p->debounce_ms__ticks && sig__av && gs_sig_peak_r(p, prev2_hv_r, prev_hv_r, sig__hv_r)) {
                 /* -> swing, spec/carry_assist.yaml:95: av and peak_r */
                 st__leg_r = CARRY_ASSIST_LEG_R_SWING;
                 t = 0u;
             }
             break;
         case CARRY_ASSIST_LEG_R_SWING:
-            if (t >= p->debounce_ms__ticks && ((!sig__av) && gs_sig_load_r(in, sig__f_on, sig__fs2))) {
+            if (t >= p->debounce_ms__ticks && !sig__av && gs_sig_load_r(in, sig__f_on, sig__fs2)) {
                 /* -> stance, spec/carry_assist.yaml:92: not av and load_r */
                 st__leg_r = CARRY_ASSIST_LEG_R_STANCE;
                 t = 0u;
-            } else if (t >= p->debounce_ms__ticks && (sig__av && gs_sig_cross_r(p, prev__1, sig__hv_l))) {
+            } else if (t >= p->debounce_ms__ticks && sig__av && gs_sig_cross_r(p, prev_hv_l, sig__hv_l)) {
                 /* -> stance, spec/carry_assist.yaml:94: av and cross_r */
                 st__leg_r = CARRY_ASSIST_LEG_R_STANCE;
                 t = 0u;
@@ -479,103 +584,71 @@ void carry_assist_step(carry_assist_state *s, const carry_assist_params *p, cons
     }
     /* machine gait, spec/carry_assist.yaml:96 */
     uint8_t st__gait = s->gait;
-    {
-        uint32_t t = s->gait__ticks;
-        if (t < UINT32_MAX) {
-            t++;
-        }
+    if (st__gait != CARRY_ASSIST_GAIT_FAULT && !gs_sig_sensors_ok(in, sig__av)) {
+        /* -> fault, spec/carry_assist.yaml:107: not sensors_ok */
+        st__gait = CARRY_ASSIST_GAIT_FAULT;
+    } else {
         switch (st__gait) {
         case CARRY_ASSIST_GAIT_DISABLED:
-            if (!gs_sig_sensors_ok(in, sig__av)) {
-                /* -> fault, spec/carry_assist.yaml:107: not sensors_ok */
-                st__gait = CARRY_ASSIST_GAIT_FAULT;
-                t = 0u;
-            } else if ((in->enable && (st__leg_l == CARRY_ASSIST_LEG_L_STANCE)) && (st__leg_r == CARRY_ASSIST_LEG_R_STANCE)) {
+            if (in->enable && st__leg_l == CARRY_ASSIST_LEG_L_STANCE && st__leg_r == CARRY_ASSIST_LEG_R_STANCE) {
                 /* -> double_stance, spec/carry_assist.yaml:110: enable and leg_l.stance and leg_r.stance */
                 st__gait = CARRY_ASSIST_GAIT_DOUBLE_STANCE;
-                t = 0u;
-            } else if ((in->enable && (st__leg_l == CARRY_ASSIST_LEG_L_STANCE)) && (st__leg_r == CARRY_ASSIST_LEG_R_SWING)) {
+            } else if (in->enable && st__leg_l == CARRY_ASSIST_LEG_L_STANCE && st__leg_r == CARRY_ASSIST_LEG_R_SWING) {
                 /* -> single_stance_l, spec/carry_assist.yaml:111: enable and leg_l.stance and leg_r.swing */
                 st__gait = CARRY_ASSIST_GAIT_SINGLE_STANCE_L;
-                t = 0u;
-            } else if ((in->enable && (st__leg_r == CARRY_ASSIST_LEG_R_STANCE)) && (st__leg_l == CARRY_ASSIST_LEG_L_SWING)) {
+            } else if (in->enable && st__leg_r == CARRY_ASSIST_LEG_R_STANCE && st__leg_l == CARRY_ASSIST_LEG_L_SWING) {
                 /* -> single_stance_r, spec/carry_assist.yaml:112: enable and leg_r.stance and leg_l.swing */
                 st__gait = CARRY_ASSIST_GAIT_SINGLE_STANCE_R;
-                t = 0u;
             }
             break;
         case CARRY_ASSIST_GAIT_DOUBLE_STANCE:
-            if (!gs_sig_sensors_ok(in, sig__av)) {
-                /* -> fault, spec/carry_assist.yaml:107: not sensors_ok */
-                st__gait = CARRY_ASSIST_GAIT_FAULT;
-                t = 0u;
-            } else if (!in->enable) {
+            if (!in->enable) {
                 /* -> disabled, spec/carry_assist.yaml:109: not enable */
                 st__gait = CARRY_ASSIST_GAIT_DISABLED;
-                t = 0u;
-            } else if ((in->enable && (st__leg_l == CARRY_ASSIST_LEG_L_STANCE)) && (st__leg_r == CARRY_ASSIST_LEG_R_SWING)) {
+            } else if (st__leg_l == CARRY_ASSIST_LEG_L_STANCE && st__leg_r == CARRY_ASSIST_LEG_R_SWING) {
                 /* -> single_stance_l, spec/carry_assist.yaml:111: enable and leg_l.stance and leg_r.swing */
                 st__gait = CARRY_ASSIST_GAIT_SINGLE_STANCE_L;
-                t = 0u;
-            } else if ((in->enable && (st__leg_r == CARRY_ASSIST_LEG_R_STANCE)) && (st__leg_l == CARRY_ASSIST_LEG_L_SWING)) {
+            } else if (st__leg_r == CARRY_ASSIST_LEG_R_STANCE && st__leg_l == CARRY_ASSIST_LEG_L_SWING) {
                 /* -> single_stance_r, spec/carry_assist.yaml:112: enable and leg_r.stance and leg_l.swing */
                 st__gait = CARRY_ASSIST_GAIT_SINGLE_STANCE_R;
-                t = 0u;
             }
             break;
         case CARRY_ASSIST_GAIT_SINGLE_STANCE_L:
-            if (!gs_sig_sensors_ok(in, sig__av)) {
-                /* -> fault, spec/carry_assist.yaml:107: not sensors_ok */
-                st__gait = CARRY_ASSIST_GAIT_FAULT;
-                t = 0u;
-            } else if (!in->enable) {
+            if (!in->enable) {
                 /* -> disabled, spec/carry_assist.yaml:109: not enable */
                 st__gait = CARRY_ASSIST_GAIT_DISABLED;
-                t = 0u;
-            } else if ((in->enable && (st__leg_l == CARRY_ASSIST_LEG_L_STANCE)) && (st__leg_r == CARRY_ASSIST_LEG_R_STANCE)) {
+            } else if (st__leg_l == CARRY_ASSIST_LEG_L_STANCE && st__leg_r == CARRY_ASSIST_LEG_R_STANCE) {
                 /* -> double_stance, spec/carry_assist.yaml:110: enable and leg_l.stance and leg_r.stance */
                 st__gait = CARRY_ASSIST_GAIT_DOUBLE_STANCE;
-                t = 0u;
-            } else if ((in->enable && (st__leg_r == CARRY_ASSIST_LEG_R_STANCE)) && (st__leg_l == CARRY_ASSIST_LEG_L_SWING)) {
+            } else if (st__leg_r == CARRY_ASSIST_LEG_R_STANCE && st__leg_l == CARRY_ASSIST_LEG_L_SWING) {
                 /* -> single_stance_r, spec/carry_assist.yaml:112: enable and leg_r.stance and leg_l.swing */
                 st__gait = CARRY_ASSIST_GAIT_SINGLE_STANCE_R;
-                t = 0u;
             }
             break;
         case CARRY_ASSIST_GAIT_SINGLE_STANCE_R:
-            if (!gs_sig_sensors_ok(in, sig__av)) {
-                /* -> fault, spec/carry_assist.yaml:107: not sensors_ok */
-                st__gait = CARRY_ASSIST_GAIT_FAULT;
-                t = 0u;
-            } else if (!in->enable) {
+            if (!in->enable) {
                 /* -> disabled, spec/carry_assist.yaml:109: not enable */
                 st__gait = CARRY_ASSIST_GAIT_DISABLED;
-                t = 0u;
-            } else if ((in->enable && (st__leg_l == CARRY_ASSIST_LEG_L_STANCE)) && (st__leg_r == CARRY_ASSIST_LEG_R_STANCE)) {
+            } else if (st__leg_l == CARRY_ASSIST_LEG_L_STANCE && st__leg_r == CARRY_ASSIST_LEG_R_STANCE) {
                 /* -> double_stance, spec/carry_assist.yaml:110: enable and leg_l.stance and leg_r.stance */
                 st__gait = CARRY_ASSIST_GAIT_DOUBLE_STANCE;
-                t = 0u;
-            } else if ((in->enable && (st__leg_l == CARRY_ASSIST_LEG_L_STANCE)) && (st__leg_r == CARRY_ASSIST_LEG_R_SWING)) {
+            } else if (st__leg_l == CARRY_ASSIST_LEG_L_STANCE && st__leg_r == CARRY_ASSIST_LEG_R_SWING) {
                 /* -> single_stance_l, spec/carry_assist.yaml:111: enable and leg_l.stance and leg_r.swing */
                 st__gait = CARRY_ASSIST_GAIT_SINGLE_STANCE_L;
-                t = 0u;
             }
             break;
         case CARRY_ASSIST_GAIT_FAULT:
-            if (gs_sig_sensors_ok(in, sig__av) && (!in->enable)) {
+            if (gs_sig_sensors_ok(in, sig__av) && !in->enable) {
                 /* -> disabled, spec/carry_assist.yaml:108: sensors_ok and not enable */
                 st__gait = CARRY_ASSIST_GAIT_DISABLED;
-                t = 0u;
             }
             break;
         default: /* defensive: not a state of gait; enter fault */
             st__gait = CARRY_ASSIST_GAIT_FAULT;
-            t = 0u;
             break;
         }
-        s->gait = st__gait;
-        s->gait__ticks = t;
     }
+    s->gait = st__gait;
     float so__gait__k_l;
     float so__gait__k_r;
     switch (st__gait) { /* state outputs of gait */
@@ -602,131 +675,66 @@ void carry_assist_step(carry_assist_state *s, const carry_assist_params *p, cons
     }
     /* outputs, from the post-transition states */
     /* output k_l, spec/carry_assist.yaml:115 */
-    float v__k_l = so__gait__k_l;
-    /* ramp, spec/carry_assist.yaml:115: a new target starts from the current value */
-    if (first) {
-        s->ramp__y[0] = v__k_l;
-        s->ramp__start[0] = v__k_l;
-        s->ramp__target[0] = v__k_l;
-    } else if (v__k_l != s->ramp__target[0]) {
-        s->ramp__start[0] = s->ramp__y[0];
-        s->ramp__target[0] = v__k_l;
-        s->ramp__k[0] = 0u;
-        s->ramp__n[0] = (p->ramp == CARRY_ASSIST_RAMP_NONE) ? 0u : (v__k_l > s->ramp__start[0] ? p->ramp_on_ms__ticks : p->ramp_off_ms__ticks);
-    }
-    if (s->ramp__k[0] < s->ramp__n[0]) {
-        s->ramp__k[0]++;
-    }
-    if (s->ramp__k[0] >= s->ramp__n[0]) {
-        s->ramp__y[0] = v__k_l;
-    } else {
-        const float x = (float)s->ramp__k[0] / (float)s->ramp__n[0];
-        float sh;
-        switch (p->ramp) {
-        case CARRY_ASSIST_RAMP_NONE:
-            sh = 1.0f;
-            break;
-        case CARRY_ASSIST_RAMP_LINEAR:
-            sh = x;
-            break;
-        case CARRY_ASSIST_RAMP_SMOOTHSTEP:
-            sh = gs_smoothstep(x);
-            break;
-        case CARRY_ASSIST_RAMP_MINJERK:
-            sh = gs_minjerk(x);
-            break;
-        default: /* cosine (and, as in the reference model, any other selector value) */
-            sh = gs_cosine(x);
-            break;
-        }
-        s->ramp__y[0] = s->ramp__start[0] + (v__k_l - s->ramp__start[0]) * sh;
-    }
-    v__k_l = s->ramp__y[0];
+    /* ramped, spec/carry_assist.yaml:115: a new target starts from the current value */
+    const float v__k_l = gs_ramp(&s->ramp_k_l, so__gait__k_l, first, p->ramp, p->ramp_on_ms__ticks,
+              p->ramp_off_ms__ticks);
     /* not finite: the safe value; else saturated to [0, 1] */
-    const float o__k_l = !((v__k_l - v__k_l) == 0.0f) ? 0.0f : (v__k_l < 0.0f ? 0.0f : (v__k_l > 1.0f ? 1.0f : v__k_l));
+    const float o__k_l = gs_is_finite(v__k_l) ? gs_clamp(v__k_l, 0.0f, 1.0f) : 0.0f;
     out->k_l = o__k_l;
     /* output k_r, spec/carry_assist.yaml:116 */
-    float v__k_r = so__gait__k_r;
-    /* ramp, spec/carry_assist.yaml:116: a new target starts from the current value */
-    if (first) {
-        s->ramp__y[1] = v__k_r;
-        s->ramp__start[1] = v__k_r;
-        s->ramp__target[1] = v__k_r;
-    } else if (v__k_r != s->ramp__target[1]) {
-        s->ramp__start[1] = s->ramp__y[1];
-        s->ramp__target[1] = v__k_r;
-        s->ramp__k[1] = 0u;
-        s->ramp__n[1] = (p->ramp == CARRY_ASSIST_RAMP_NONE) ? 0u : (v__k_r > s->ramp__start[1] ? p->ramp_on_ms__ticks : p->ramp_off_ms__ticks);
-    }
-    if (s->ramp__k[1] < s->ramp__n[1]) {
-        s->ramp__k[1]++;
-    }
-    if (s->ramp__k[1] >= s->ramp__n[1]) {
-        s->ramp__y[1] = v__k_r;
-    } else {
-        const float x = (float)s->ramp__k[1] / (float)s->ramp__n[1];
-        float sh;
-        switch (p->ramp) {
-        case CARRY_ASSIST_RAMP_NONE:
-            sh = 1.0f;
-            break;
-        case CARRY_ASSIST_RAMP_LINEAR:
-            sh = x;
-            break;
-        case CARRY_ASSIST_RAMP_SMOOTHSTEP:
-            sh = gs_smoothstep(x);
-            break;
-        case CARRY_ASSIST_RAMP_MINJERK:
-            sh = gs_minjerk(x);
-            break;
-        default: /* cosine (and, as in the reference model, any other selector value) */
-            sh = gs_cosine(x);
-            break;
-        }
-        s->ramp__y[1] = s->ramp__start[1] + (v__k_r - s->ramp__start[1]) * sh;
-    }
-    v__k_r = s->ramp__y[1];
+    /* ramped, spec/carry_assist.yaml:116: a new target starts from the current value */
+    const float v__k_r = gs_ramp(&s->ramp_k_r, so__gait__k_r, first, p->ramp, p->ramp_on_ms__ticks,
+              p->ramp_off_ms__ticks);
     /* not finite: the safe value; else saturated to [0, 1] */
-    const float o__k_r = !((v__k_r - v__k_r) == 0.0f) ? 0.0f : (v__k_r < 0.0f ? 0.0f : (v__k_r > 1.0f ? 1.0f : v__k_r));
+    const float o__k_r = gs_is_finite(v__k_r) ? gs_clamp(v__k_r, 0.0f, 1.0f) : 0.0f;
     out->k_r = o__k_r;
     /* output tau_l, spec/carry_assist.yaml:117 */
-    const float v__tau_l = ((st__gait == CARRY_ASSIST_GAIT_FAULT) ? 0.0f : (o__k_l * sig__tau_exo));
+    const float v__tau_l = st__gait == CARRY_ASSIST_GAIT_FAULT ? 0.0f : o__k_l * sig__tau_exo;
     /* not finite: the safe value; else saturated to [0, 40] */
-    const float o__tau_l = !((v__tau_l - v__tau_l) == 0.0f) ? 0.0f : (v__tau_l < 0.0f ? 0.0f : (v__tau_l > 40.0f ? 40.0f : v__tau_l));
+    const float o__tau_l = gs_is_finite(v__tau_l) ? gs_clamp(v__tau_l, 0.0f, 40.0f) : 0.0f;
     out->tau_l = o__tau_l;
     /* output tau_r, spec/carry_assist.yaml:118 */
-    const float v__tau_r = ((st__gait == CARRY_ASSIST_GAIT_FAULT) ? 0.0f : (o__k_r * sig__tau_exo));
+    const float v__tau_r = st__gait == CARRY_ASSIST_GAIT_FAULT ? 0.0f : o__k_r * sig__tau_exo;
     /* not finite: the safe value; else saturated to [0, 40] */
-    const float o__tau_r = !((v__tau_r - v__tau_r) == 0.0f) ? 0.0f : (v__tau_r < 0.0f ? 0.0f : (v__tau_r > 40.0f ? 40.0f : v__tau_r));
+    const float o__tau_r = gs_is_finite(v__tau_r) ? gs_clamp(v__tau_r, 0.0f, 40.0f) : 0.0f;
     out->tau_r = o__tau_r;
     s->started__ = true;
     out->violated__[0] = 0u;
     #if CARRY_ASSIST_CHECK_INVARIANTS
-    if (!((((o__tau_l >= 0.0f) && (o__tau_l <= p->k_myo)) && (o__tau_r >= 0.0f)) && (o__tau_r <= p->k_myo))) {
-        /* torque_bounded, spec/carry_assist.yaml:121: tau_l >= 0 and tau_l <= k_myo and tau_r >= 0 and tau_r <= k_myo */
+    if (!(o__tau_l >= 0.0f && o__tau_l <= p->k_myo && o__tau_r >= 0.0f && o__tau_r <= p->k_myo)) {
+        /* torque_bounded, spec/carry_assist.yaml:121: tau_l >= 0 and tau_l <= k_myo and tau_r >= 0 and tau_r <=
+         * k_myo
+         */
         out->violated__[0] |= UINT32_C(1) << 0;
     }
-    if (!((!(st__gait == CARRY_ASSIST_GAIT_FAULT)) || ((o__tau_l == 0.0f) && (o__tau_r == 0.0f)))) {
+    if (!(!(st__gait == CARRY_ASSIST_GAIT_FAULT) || (o__tau_l == 0.0f && o__tau_r == 0.0f))) {
         /* fault_is_zero, spec/carry_assist.yaml:122: gait.fault -> tau_l == 0 and tau_r == 0 */
         out->violated__[0] |= UINT32_C(1) << 1;
     }
-    if (!((!(((st__gait == CARRY_ASSIST_GAIT_DISABLED) && (s->ramp__k[0] >= s->ramp__n[0])) && (s->ramp__k[1] >= s->ramp__n[1]))) || ((o__tau_l == 0.0f) && (o__tau_r == 0.0f)))) {
-        /* disabled_settles_to_zero, spec/carry_assist.yaml:123: gait.disabled and settled(k_l) and settled(k_r) -> tau_l == 0 and tau_r == 0 */
+    if (!(!(st__gait == CARRY_ASSIST_GAIT_DISABLED && s->ramp_k_l.k >= s->ramp_k_l.n && s->ramp_k_r.k >= s->ramp_k_r.n)
+                || (o__tau_l == 0.0f && o__tau_r == 0.0f))) {
+        /* disabled_settles_to_zero, spec/carry_assist.yaml:123: gait.disabled and settled(k_l) and settled(k_r) ->
+         * tau_l == 0 and tau_r == 0
+         */
         out->violated__[0] |= UINT32_C(1) << 2;
     }
-    if (!((!(((p->k_swing == 0.0f) && (st__gait == CARRY_ASSIST_GAIT_SINGLE_STANCE_L)) && (s->ramp__k[1] >= s->ramp__n[1]))) || (o__tau_r == 0.0f))) {
-        /* swing_leg_free_r, spec/carry_assist.yaml:124: k_swing == 0 and gait.single_stance_l and settled(k_r) -> tau_r == 0 */
+    if (!(!(p->k_swing == 0.0f && st__gait == CARRY_ASSIST_GAIT_SINGLE_STANCE_L && s->ramp_k_r.k >= s->ramp_k_r.n)
+                || o__tau_r == 0.0f)) {
+        /* swing_leg_free_r, spec/carry_assist.yaml:124: k_swing == 0 and gait.single_stance_l and settled(k_r) ->
+         * tau_r == 0
+         */
         out->violated__[0] |= UINT32_C(1) << 3;
     }
-    if (!((!(((p->k_swing == 0.0f) && (st__gait == CARRY_ASSIST_GAIT_SINGLE_STANCE_R)) && (s->ramp__k[0] >= s->ramp__n[0]))) || (o__tau_l == 0.0f))) {
-        /* swing_leg_free_l, spec/carry_assist.yaml:125: k_swing == 0 and gait.single_stance_r and settled(k_l) -> tau_l == 0 */
+    if (!(!(p->k_swing == 0.0f && st__gait == CARRY_ASSIST_GAIT_SINGLE_STANCE_R && s->ramp_k_l.k >= s->ramp_k_l.n)
+                || o__tau_l == 0.0f)) {
+        /* swing_leg_free_l, spec/carry_assist.yaml:125: k_swing == 0 and gait.single_stance_r and settled(k_l) ->
+         * tau_l == 0
+         */
         out->violated__[0] |= UINT32_C(1) << 4;
     }
-    if (!((((o__k_l >= 0.0f) && (o__k_l <= 1.0f)) && (o__k_r >= 0.0f)) && (o__k_r <= 1.0f))) {
+    if (!(o__k_l >= 0.0f && o__k_l <= 1.0f && o__k_r >= 0.0f && o__k_r <= 1.0f)) {
         /* factors_in_unit_range, spec/carry_assist.yaml:126: k_l >= 0 and k_l <= 1 and k_r >= 0 and k_r <= 1 */
         out->violated__[0] |= UINT32_C(1) << 5;
     }
     #endif
-    /* computed for the spec's semantics (or its invariants) but not read by the step */
-    (void)sig__fs8;
 }

@@ -11,12 +11,26 @@
 #include <stdbool.h>
 #include <stdint.h>
 
+/* The step needs IEEE semantics as written: -ffast-math and -ffinite-math-only let the compiler assume
+ * no NaN, so a NaN sensor value would pass its range check and reach the torque; GNU C mode
+ * (gcc -std=gnu99, the default) fuses a*b+c into FMA and the output differs from the reference model's.
+ * Build with -std=c99 -ffp-contract=off (docs/semantics.md). */
+#if defined(__FAST_MATH__)
+#error "CARRY_ASSIST: built with -ffast-math; the step needs NaN checks and exact rounding"
+#endif
+#if defined(__FINITE_MATH_ONLY__) && __FINITE_MATH_ONLY__
+#error "CARRY_ASSIST: built with -ffinite-math-only; the step needs its NaN checks"
+#endif
+#if defined(__GNUC__) && !defined(__clang__) && !defined(__STRICT_ANSI__)
+#error "CARRY_ASSIST: gcc in GNU C mode contracts into FMA; build with -std=c99 -ffp-contract=off"
+#endif
+
 /* Generator and runtime are locked by format: gaitspec_runtime.h checks GAITSPEC_GENERATED_FORMAT,
  * and this header checks GAITSPEC_RUNTIME_FORMAT when the runtime header came first. */
 #define CARRY_ASSIST_GENERATOR_FORMAT 1
 #define GAITSPEC_GENERATED_FORMAT 1
 #if defined(GAITSPEC_RUNTIME_FORMAT) && (GAITSPEC_RUNTIME_FORMAT != CARRY_ASSIST_GENERATOR_FORMAT)
-#error "carry_assist.h was generated for another gaitspec format than this runtime: regenerate it with `gaitspec generate`"
+#error "carry_assist.h: generated for another gaitspec format than this runtime; regenerate it"
 #endif
 
 /* sha256 of the spec text (and any --set overrides); the uint32 is its first 8 hex digits. */
@@ -112,26 +126,45 @@ typedef enum {
     CARRY_ASSIST_PARAM_COUNT = 18
 } carry_assist_param_id;
 
+/* A ramped output: a new target starts from the current value and is reached in n ticks. */
+typedef struct {
+    float y; /* ramped value */
+    float start; /* value when the current target was set */
+    float target;
+    uint32_t k; /* ticks into the ramp */
+    uint32_t n; /* ramp length in ticks (0: instant) */
+} carry_assist_ramp;
+
 /* Sampled once a tick. An input is valid when its age is within fresh_ms and its value is
- * finite and within range; `<input>_age_ms` is how old the sample is (UINT32_MAX: none). */
+ * finite and within range; `<input>_age_ms` is how old the sample is (UINT32_MAX: none).
+ * A bool input is a uint8_t: any nonzero byte is true, so no byte a runtime writes is
+ * undefined behaviour. */
 typedef struct {
     float fsr_l[8]; /* N, [0, 3000], fresh 30 ms, spec/carry_assist.yaml:11: left insole, sensor 1 heel .. 8 toe */
     uint32_t fsr_l_age_ms;
     float fsr_r[8]; /* N, [0, 3000], fresh 30 ms, spec/carry_assist.yaml:12: right insole, sensor 1 heel .. 8 toe */
     uint32_t fsr_r_age_ms;
-    float hip_vel_l; /* deg/s, [-1000, 1000], fresh 30 ms, spec/carry_assist.yaml:13: left hip angular velocity from the actuator encoder */
+    /* deg/s, [-1000, 1000], fresh 30 ms, spec/carry_assist.yaml:13: left hip angular velocity from the actuator
+     * encoder
+     */
+    float hip_vel_l;
     uint32_t hip_vel_l_age_ms;
-    float hip_vel_r; /* deg/s, [-1000, 1000], fresh 30 ms, spec/carry_assist.yaml:14: right hip angular velocity from the actuator encoder */
+    /* deg/s, [-1000, 1000], fresh 30 ms, spec/carry_assist.yaml:14: right hip angular velocity from the actuator
+     * encoder
+     */
+    float hip_vel_r;
     uint32_t hip_vel_r_age_ms;
     float emg; /* 1, [0, 1], fresh 100 ms, spec/carry_assist.yaml:15: forearm EMG envelope */
     uint32_t emg_age_ms;
-    bool enable; /* 1, fresh 100 ms, spec/carry_assist.yaml:16: operator enable; torque flows only while it is held */
     uint32_t enable_age_ms;
+    /* nonzero is true, 1, fresh 100 ms, spec/carry_assist.yaml:16: operator enable; torque flows only while it is
+     * held
+     */
+    uint8_t enable;
 } carry_assist_inputs;
 
 /* Parameters, set with the setter so that derived fields stay consistent. */
 typedef struct {
-    uint8_t framework; /* enum foot_sensors, foot_sensors_2, actuators_velocity, spec/carry_assist.yaml:19 */
     float k_myo; /* [0, 40], spec/carry_assist.yaml:20 */
     float emg_max; /* [0.05, 1], spec/carry_assist.yaml:21 */
     float k_double; /* [0, 1], spec/carry_assist.yaml:22 */
@@ -141,38 +174,36 @@ typedef struct {
     float fsr_off; /* [0, 1000], spec/carry_assist.yaml:26 */
     float fsr2_on; /* [0, 1000], spec/carry_assist.yaml:27 */
     float fsr2_off; /* [0, 1000], spec/carry_assist.yaml:28 */
-    uint8_t hip_sign; /* enum flexion_positive, extension_positive, spec/carry_assist.yaml:29 */
-    uint8_t stance_cross; /* enum upward, downward, spec/carry_assist.yaml:30 */
     float peak_min; /* [0, 500], spec/carry_assist.yaml:31 */
     float hip_lp_ms; /* [0, 200], spec/carry_assist.yaml:32 */
     float debounce_ms; /* [0, 500], spec/carry_assist.yaml:33 */
-    uint8_t ramp; /* enum none, linear, smoothstep, minjerk, cosine, spec/carry_assist.yaml:34 */
     float ramp_on_ms; /* [0, 500], spec/carry_assist.yaml:35 */
     float ramp_off_ms; /* [0, 500], spec/carry_assist.yaml:36 */
     uint32_t debounce_ms__ticks; /* derived: ceil(debounce_ms * rate / 1000) */
     uint32_t ramp_on_ms__ticks; /* derived: ceil(ramp_on_ms * rate / 1000) */
     uint32_t ramp_off_ms__ticks; /* derived: ceil(ramp_off_ms * rate / 1000) */
     float hip_lp_ms__alpha; /* derived: low-pass coefficient dt / (hip_lp_ms + dt) */
+    uint8_t framework; /* enum foot_sensors, foot_sensors_2, actuators_velocity, spec/carry_assist.yaml:19 */
+    uint8_t hip_sign; /* enum flexion_positive, extension_positive, spec/carry_assist.yaml:29 */
+    uint8_t stance_cross; /* enum upward, downward, spec/carry_assist.yaml:30 */
+    uint8_t ramp; /* enum none, linear, smoothstep, minjerk, cosine, spec/carry_assist.yaml:34 */
 } carry_assist_params;
 
 /* Everything kept between ticks. */
 typedef struct {
-    uint8_t leg_l; /* state of machine leg_l (CARRY_ASSIST_LEG_L_*) */
     uint32_t leg_l__ticks; /* ticks since it entered that state, saturating */
-    uint8_t leg_r; /* state of machine leg_r (CARRY_ASSIST_LEG_R_*) */
     uint32_t leg_r__ticks; /* ticks since it entered that state, saturating */
+    float prev_hv_r; /* last tick's value */
+    float prev_hv_l; /* last tick's value */
+    float prev2_hv_l; /* last tick's value */
+    float prev2_hv_r; /* last tick's value */
+    float lp_hv_l; /* low-pass filter output */
+    float lp_hv_r; /* low-pass filter output */
+    carry_assist_ramp ramp_k_l; /* ramp of output k_l */
+    carry_assist_ramp ramp_k_r; /* ramp of output k_r */
+    uint8_t leg_l; /* state of machine leg_l (CARRY_ASSIST_LEG_L_*) */
+    uint8_t leg_r; /* state of machine leg_r (CARRY_ASSIST_LEG_R_*) */
     uint8_t gait; /* state of machine gait (CARRY_ASSIST_GAIT_*) */
-    uint32_t gait__ticks; /* ticks since it entered that state, saturating */
-    float prev__0; /* prev() slot 0 */
-    float prev__1; /* prev() slot 1 */
-    float prev__2; /* prev() slot 2 */
-    float prev__3; /* prev() slot 3 */
-    float lp__[2]; /* lowpass() outputs */
-    float ramp__y[2]; /* ramped value */
-    float ramp__start[2]; /* value when the current target was set */
-    float ramp__target[2];
-    uint32_t ramp__k[2]; /* ticks into the ramp */
-    uint32_t ramp__n[2]; /* ramp length in ticks (0: instant) */
     bool started__; /* false until the first tick */
 } carry_assist_state;
 
@@ -199,6 +230,16 @@ void carry_assist_init(carry_assist_state *s);
 /* One tick: inputs are sampled, signals computed, each machine takes at most one transition
  * (in step order), then outputs are computed from the post-transition states.
  * Reentrant: it touches only its arguments, which must not overlap. */
-void carry_assist_step(carry_assist_state *s, const carry_assist_params *p, const carry_assist_inputs *in, carry_assist_outputs *out);
+void carry_assist_step(carry_assist_state *s, const carry_assist_params *p, const carry_assist_inputs *in,
+          carry_assist_outputs *out);
+
+/* The name of a state of machine leg_l ("?" for a value that is none). Reentrant. */
+const char *carry_assist_leg_l_state_name(uint8_t state);
+
+/* The name of a state of machine leg_r ("?" for a value that is none). Reentrant. */
+const char *carry_assist_leg_r_state_name(uint8_t state);
+
+/* The name of a state of machine gait ("?" for a value that is none). Reentrant. */
+const char *carry_assist_gait_state_name(uint8_t state);
 
 #endif /* CARRY_ASSIST_H */

@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import re
 import shutil
 import subprocess
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -120,6 +122,7 @@ def test_every_guard_and_output_cites_the_spec() -> None:
 
 _API_TEST = r"""
 #include <stdio.h>
+#include <string.h>
 #include "carry_assist.h"
 
 static int fails = 0;
@@ -152,7 +155,7 @@ int main(void)
     CHECK(carry_assist_set_param(&p, CARRY_ASSIST_PARAM_K_MYO, 10.0) == CARRY_ASSIST_OK);
     CHECK(carry_assist_set_param(&p, CARRY_ASSIST_PARAM_K_DOUBLE, 0.5) == CARRY_ASSIST_OK);
     carry_assist_init(&s);
-    in.emg = 0.5f; in.enable = true;
+    in.emg = 0.5f; in.enable = 1u;
     carry_assist_step(&s, &p, &in, &o);
     CHECK(s.gait == CARRY_ASSIST_GAIT_DOUBLE_STANCE && o.tau_l == 2.5f);
     /* a corrupted state value enters fault (gait) or the initial state (legs, which have no fault) */
@@ -160,6 +163,9 @@ int main(void)
     carry_assist_step(&s, &p, &in, &o);
     CHECK(s.gait == CARRY_ASSIST_GAIT_FAULT && o.tau_l == 0.0f && o.tau_r == 0.0f);
     CHECK(s.leg_l == CARRY_ASSIST_LEG_L_STANCE && s.leg_l__ticks == 0u);
+    CHECK(strcmp(carry_assist_gait_state_name(CARRY_ASSIST_GAIT_SINGLE_STANCE_L), "single_stance_l") == 0);
+    CHECK(strcmp(carry_assist_leg_r_state_name(CARRY_ASSIST_LEG_R_SWING), "swing") == 0);
+    CHECK(strcmp(carry_assist_gait_state_name(77u), "?") == 0);
     return fails;
 }
 """
@@ -243,3 +249,178 @@ def test_generated_step_costs_at_most_1_2_of_the_hand_written_one() -> None:
     for r in rows:
         assert r["same"], f"{r['case']}: the hand-written and the generated step disagree"
         assert float(str(r["ratio"])) <= step_cost.TARGET, r
+
+
+# ---------------------------------------------------------------- builds that break the numerics
+
+BAD_BUILDS = {
+    "-ffast-math": (["-std=c99", "-O2", "-ffast-math"], "-ffast-math"),
+    "-ffinite-math-only": (["-std=c99", "-O2", "-ffinite-math-only"], "-ffinite-math-only"),
+    "-Ofast": (["-std=c99", "-Ofast"], "-ffast-math"),
+}
+
+
+@pytest.mark.parametrize("cc", COMPILERS)
+@pytest.mark.parametrize("build", sorted(BAD_BUILDS))
+def test_header_refuses_builds_that_assume_no_nan(tmp_path: Path, cc: str, build: str) -> None:
+    """Under these flags a NaN EMG passed the range check and reached the torque: refused."""
+    write_c(_spec(), tmp_path, "spec/carry_assist.yaml")
+    flags, what = BAD_BUILDS[build]
+    res = _cc([*flags, "-c", str(tmp_path / "carry_assist.c"), "-o", str(tmp_path / "x.o")], cc)
+    assert res.returncode != 0
+    assert "#error" in res.stderr and f"CARRY_ASSIST: built with {what}" in res.stderr, res.stderr
+
+
+@pytest.mark.parametrize("std", [["-std=gnu99"], ["-std=gnu11"], []])
+def test_header_refuses_gcc_in_gnu_mode(tmp_path: Path, std: list[str]) -> None:
+    """gcc in GNU C mode fuses a*b+c into FMA (another output on x86 with FMA, and on the M4F)."""
+    write_c(_spec(), tmp_path, "spec/carry_assist.yaml")
+    res = _cc([*std, "-O2", "-c", str(tmp_path / "carry_assist.c"), "-o", str(tmp_path / "x.o")], "gcc")
+    assert res.returncode != 0 and "gcc in GNU C mode contracts into FMA" in res.stderr, res.stderr
+
+
+def _asm(tmp_path: Path, cc: list[str], source: Path) -> str:
+    out = tmp_path / "x.s"
+    res = subprocess.run([*cc, "-S", str(source), "-o", str(out)], capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+    return out.read_text()
+
+
+@pytest.mark.skipif(shutil.which("clang") is None, reason="clang is not installed")
+def test_clang_contracts_nothing_thanks_to_the_pragma(tmp_path: Path) -> None:
+    """clang contracts within a statement in every C mode; the .c's `#pragma STDC FP_CONTRACT OFF`
+    stops it (gnu99 with FMA hardware: no fused multiply-add), and without the pragma it fuses."""
+    write_c(_spec(), tmp_path, "spec/carry_assist.yaml")
+    clang = ["clang", "-std=gnu99", "-O2", "-march=haswell", "-I", str(tmp_path)]
+    assert "vfmadd" not in _asm(tmp_path, clang, tmp_path / "carry_assist.c")
+    text = (tmp_path / "carry_assist.c").read_text()
+    assert text.count("#pragma STDC FP_CONTRACT OFF") == 1
+    bare = tmp_path / "bare.c"
+    bare.write_text(text.replace("#pragma STDC FP_CONTRACT OFF", ""))
+    assert "vfmadd" in _asm(tmp_path, clang, bare)  # the control: the pragma is what prevents it
+
+
+@pytest.mark.parametrize("cc", COMPILERS)
+def test_the_documented_build_line_builds(tmp_path: Path, cc: str) -> None:
+    write_c(_spec(), tmp_path, "spec/carry_assist.yaml")
+    res = _cc([*STRICT, "-O2", "-march=native", "-c", str(tmp_path / "carry_assist.c"), "-o", str(tmp_path / "x.o")],
+              cc)
+    assert res.returncode == 0 and not res.stderr, res.stderr
+
+
+@pytest.mark.skipif(shutil.which("arm-none-eabi-gcc") is None, reason="arm-none-eabi-gcc is not installed")
+def test_cortex_m4f_build_refuses_gnu_mode_and_fuses_nothing_in_c99(tmp_path: Path) -> None:
+    write_c(_spec(), tmp_path, "spec/carry_assist.yaml")
+    arm = ["arm-none-eabi-gcc", "-mcpu=cortex-m4", "-mthumb", "-mfpu=fpv4-sp-d16", "-mfloat-abi=hard", "-O2"]
+    res = subprocess.run([*arm, "-std=gnu99", "-c", str(tmp_path / "carry_assist.c"), "-o", str(tmp_path / "x.o")],
+                         capture_output=True, text=True)
+    assert res.returncode != 0 and "GNU C mode" in res.stderr
+    asm = _asm(tmp_path, [*arm, "-std=c99", "-ffp-contract=off"], tmp_path / "carry_assist.c")
+    assert not re.search(r"\bvf(ma|ms|nma|nms)\b", asm)  # fused forms (vmla rounds twice, as the model does)
+
+
+# ---------------------------------------------------------------- the C a firmware engineer reads
+
+
+def test_generated_c_reads_like_hand_written_code() -> None:
+    files = generate_c(load_spec(DEFAULT_SPEC), "spec/carry_assist.yaml")
+    source, header = files["carry_assist.c"], files["carry_assist.h"]
+    for name, text in files.items():
+        long = [line for line in text.splitlines() if len(line) > 120]
+        assert not long, f"{name}: {long[:3]}"
+    # slot names say what they hold
+    assert not re.search(r"\bprev__\d|\blp__\b|ramp__", source + header)
+    for name in ("prev_hv_r", "prev_hv_l", "prev2_hv_l", "lp_hv_l"):
+        assert re.search(rf"\b{name};", header), name
+    # one ramp helper over a per-output ramp struct, one finiteness helper
+    assert source.count("static inline float gs_ramp(carry_assist_ramp *r") == 1
+    assert source.count("gs_ramp(&s->ramp_k_l,") == 1 and source.count("gs_ramp(&s->ramp_k_r,") == 1
+    assert "(x - x) == 0.0f" in source and source.count("- v__") == 0
+    assert re.search(r"gs_is_finite\(v__tau_l\)", source)
+    # the wildcard `not sensors_ok -> fault` comes first in every state it leaves: tested once
+    assert source.count("!gs_sig_sensors_ok(in, sig__av)") == 1
+    # after `!in->enable` failed, no later guard of that state tests `in->enable &&` again
+    for case in re.split(r"\n\s*case ", source[source.index("void carry_assist_step("):]):
+        if "(!in->enable)" in case:
+            assert "in->enable &&" not in case.split("(!in->enable)", 1)[1], case
+    # what nothing reads is not computed: the gait machine waits on nothing, fs8 is read by nothing
+    assert "gait__ticks" not in header and "sig__fs8" not in source and "(void)" not in source.split("_step(")[1]
+    assert "const char *carry_assist_gait_state_name(uint8_t state);" in header
+
+
+def test_bool_inputs_are_bytes_where_nonzero_is_true() -> None:
+    header = generate_c(load_spec(DEFAULT_SPEC), "spec/carry_assist.yaml")["carry_assist.h"]
+    assert re.search(r"/\* nonzero is true,(?:(?!\*/).)*\*/\s*uint8_t enable;", header, flags=re.S)
+    assert not re.search(r"^\s*bool enable;", header, flags=re.M)
+
+
+# ---------------------------------------------------------------- the C structs seen through cffi
+
+
+def _cdef_of(header: str) -> str:
+    """The typedef structs and the API of a generated header, without comments, for cffi."""
+    text = re.sub(r"/\*.*?\*/", "", header, flags=re.S)
+    structs = re.findall(r"typedef struct \{[^}]*\} \w+;", text)
+    enums = re.findall(r"typedef enum \{[^}]*\} \w+;|^enum \{[^}]*\};", text, flags=re.M)
+    funcs = re.findall(r"^(?:void|int|const char \*)[^;(]*\([^;]*\);", text, flags=re.M)
+    return "\n".join(["typedef float carry_assist_real;", *enums, *structs, *funcs])
+
+
+@pytest.fixture(scope="module")
+def c_structs(tmp_path_factory: pytest.TempPathFactory) -> object:
+    """The generated step compiled with cffi against the header's own struct declarations
+    (API mode: cffi checks every declared field against the compiler's layout)."""
+    import importlib
+    import sys
+
+    import cffi
+
+    tmp = tmp_path_factory.mktemp("cstructs")
+    write_c(_spec(), tmp, "spec/carry_assist.yaml")
+    ffi = cffi.FFI()
+    ffi.cdef(_cdef_of((tmp / "carry_assist.h").read_text()))
+    ffi.set_source("_carry_assist_structs", '#include "carry_assist.h"', sources=[str(tmp / "carry_assist.c")],
+                   include_dirs=[str(tmp)], extra_compile_args=["-std=c99", "-ffp-contract=off"])
+    ffi.compile(tmpdir=str(tmp), verbose=False)
+    sys.path.insert(0, str(tmp))
+    try:
+        return importlib.import_module("_carry_assist_structs")
+    finally:
+        sys.path.pop(0)
+
+
+def _step_with_enable(mod: Any, byte: int) -> tuple[int, float]:
+    ffi, lib = mod.ffi, mod.lib
+    p, s = ffi.new("carry_assist_params *"), ffi.new("carry_assist_state *")
+    inp, out = ffi.new("carry_assist_inputs *"), ffi.new("carry_assist_outputs *")  # zeroed: every input fresh
+    lib.carry_assist_params_init(p)
+    lib.carry_assist_init(s)
+    inp.emg = 0.5
+    ffi.cast("uint8_t *", ffi.addressof(inp, "enable"))[0] = byte  # the byte a runtime would write
+    lib.carry_assist_step(s, p, inp, out)
+    return int(s.gait), float(out.tau_l)
+
+
+@pytest.mark.parametrize("byte", [1, 2, 255])
+def test_any_nonzero_enable_byte_is_true(c_structs: Any, byte: int) -> None:
+    """A runtime that writes 2 or 255 into a `bool` was undefined behaviour; a uint8_t is not."""
+    from gaitspec.sim.traces.runner import load_model_file
+
+    gait, tau = _step_with_enable(c_structs, byte)
+    assert (gait, tau) == (c_structs.lib.CARRY_ASSIST_GAIT_DOUBLE_STANCE, 2.5)
+    model = load_model_file(ROOT / "python_sim" / "models" / "carry_assist.py").Controller()
+    py_out, py_states = model.step({"fsr_l": [0.0] * 8, "fsr_r": [0.0] * 8, "hip_vel_l": 0.0, "hip_vel_r": 0.0,
+                                    "emg": 0.5, "enable": byte})
+    assert py_states["gait"] == "double_stance" and float(py_out["tau_l"]) == tau
+    assert _step_with_enable(c_structs, 0) == (c_structs.lib.CARRY_ASSIST_GAIT_DISABLED, 0.0)
+
+
+def test_structs_have_no_padding_between_fields(c_structs: Any) -> None:
+    """Fields ordered by alignment: each starts where the one before it ends (the header's
+    negative-array typedefs say the same to the compiler)."""
+    ffi = c_structs.ffi
+    for name in ("inputs", "params", "state", "outputs", "ramp"):
+        fields = ffi.typeof(f"carry_assist_{name}").fields
+        assert len(fields) >= 2
+        for (a, fa), (b, fb) in itertools.pairwise(fields):
+            assert fb.offset == fa.offset + ffi.sizeof(fa.type), f"carry_assist_{name}: padding between {a} and {b}"

@@ -14,23 +14,37 @@ from ..semantics import (
     PI,
     SIN_COEFFS,
     const_name,
+    live_signals,
+    live_slots,
     lowpass_alpha,
     ms_to_ticks,
     real_repr,
     shape_members,
     signal_stateful,
+    timed,
 )
 
 _CMP = {"<", "<=", ">", ">=", "==", "!="}
+# Python precedence, higher binds tighter.
+_IF, _OR, _AND, _NOT, _CMP_P, _ADD, _MUL, _NEG, _ATOM = 1, 2, 3, 4, 5, 7, 8, 9, 11
+_PREC = {"or": _OR, "and": _AND, "+": _ADD, "-": _ADD, "*": _MUL, "/": _MUL, **{op: _CMP_P for op in _CMP}}
+
+
+def _safe_text(text: str) -> str:
+    """A spec path made safe in a generated docstring or comment: one line, no closing quotes."""
+    return " ".join(text.replace("\\", "/").replace('"', "'").split())
 
 
 class _Emitter:
     def __init__(self, spec: ir.Spec, rel_file: str) -> None:
         self.spec = spec
-        self.file = rel_file
+        self.file = _safe_text(rel_file)
         self.consts: dict[str, str] = {}  # name -> literal text
         self.lines: list[str] = []
         self.ind = 0
+        # What no guard, output or invariant reads is not computed (as in the C backend).
+        self.live = live_signals(spec)
+        self.live_prev, self.live_lp = live_slots(spec)
 
     # ------------------------------------------------------------- output helpers
 
@@ -50,53 +64,88 @@ class _Emitter:
     # ------------------------------------------------------------- expressions
 
     def expr(self, e: ir.Expr) -> str:
+        return self.p(e)[0]
+
+    def at(self, e: ir.Expr, prec: int) -> str:
+        """`e` as an operand that must bind at least as tightly as `prec`."""
+        text, q = self.p(e)
+        return text if q >= prec else f"({text})"
+
+    def p(self, e: ir.Expr) -> tuple[str, int]:
+        """The expression's text and its precedence: flat, parentheses only where Python needs
+        them (a chain of 300 additions nests none), with the C backend's association."""
         if isinstance(e, ir.Const):
             if e.ty is Ty.BOOL:
-                return "True" if e.value else "False"
-            return self.const(e.value)
+                return ("True" if e.value else "False"), _ATOM
+            return self.const(e.value), _ATOM
         if isinstance(e, ir.InputElem):
             if e.elem is None:
-                return f"in_{e.input.name}"
-            return f"in_{e.input.name}[{e.elem}]"
+                return f"in_{e.input.name}", _ATOM
+            return f"in_{e.input.name}[{e.elem}]", _ATOM
         if isinstance(e, ir.ParamRef):
-            return f"p.{e.param.name}"
+            return f"p.{e.param.name}", _ATOM
         if isinstance(e, ir.EnumIs):
-            return f"(p.{e.param.name} == {e.member})"
+            return f"p.{e.param.name} == {e.member}", _CMP_P
         if isinstance(e, ir.SignalRef):
-            return f"sig_{e.signal.name}"
+            return f"sig_{e.signal.name}", _ATOM
         if isinstance(e, ir.InState):
-            return f"(st_{e.machine.name} == {e.state})"
+            return f"st_{e.machine.name} == {e.state}", _CMP_P
         if isinstance(e, ir.StateOut):
-            return f"out_{e.machine.name}_{e.key}"
+            return f"out_{e.machine.name}_{e.key}", _ATOM
         if isinstance(e, ir.OutputRef):
-            return f"o_{e.output.name}"
+            return f"o_{e.output.name}", _ATOM
         if isinstance(e, ir.Settled):
             j = e.output.ramp_slot
-            return f"(s.ramp_k[{j}] >= s.ramp_n[{j}])"
+            return f"s.ramp_k[{j}] >= s.ramp_n[{j}]", _CMP_P
         if isinstance(e, ir.Valid):
-            return f"ok_{e.input.name}"
+            return f"ok_{e.input.name}", _ATOM
         if isinstance(e, ir.Prev):
-            return f"prev{e.slot}"
+            return f"prev{e.slot}", _ATOM
         if isinstance(e, ir.LowPass):
-            return f"lp{e.slot}"
+            return f"lp{e.slot}", _ATOM
         if isinstance(e, ir.Unary):
-            a = self.expr(e.arg)
-            if e.op == "not":
-                return f"(not {a})"
-            if e.op == "neg":
-                return f"(-{a})"
-            return f"_abs({a})"
+            return self.unary(e)
         if isinstance(e, ir.Binary):
-            a, b = self.expr(e.left), self.expr(e.right)
-            if e.op in ("min", "max"):
-                return f"_{e.op}({a}, {b})"
-            if e.op in ("and", "or") or e.op in _CMP or e.op in "+-*/":
-                return f"({a} {e.op} {b})"
+            return self.binary(e)
         if isinstance(e, ir.Cond):
-            return f"({self.expr(e.then)} if {self.expr(e.cond)} else {self.expr(e.other)})"
+            parts: list[str] = []
+            node: ir.Expr = e
+            while isinstance(node, ir.Cond):  # else-if chains stay flat
+                parts.append(f"{self.at(node.then, _OR)} if {self.at(node.cond, _OR)} else ")
+                node = node.other
+            return "".join(parts) + self.at(node, _IF), _IF
         if isinstance(e, ir.Clamp):
-            return f"_clamp({self.expr(e.arg)}, {self.expr(e.lo)}, {self.expr(e.hi)})"
+            return f"_clamp({self.expr(e.arg)}, {self.expr(e.lo)}, {self.expr(e.hi)})", _ATOM
         raise TypeError(f"unhandled IR node {type(e).__name__}")
+
+    def unary(self, e: ir.Unary) -> tuple[str, int]:
+        if e.op == "abs":
+            return f"_abs({self.expr(e.arg)})", _ATOM
+        count, node = 0, e
+        while isinstance(node, ir.Unary) and node.op == e.op:  # -(-x) is x bit for bit, as in C
+            count, node = count + 1, node.arg  # type: ignore[assignment]
+        inner: ir.Expr = node
+        if count % 2 == 0:
+            return self.p(inner)
+        if e.op == "not":
+            return f"not {self.at(inner, _NOT)}", _NOT
+        return f"-{self.at(inner, _NEG)}", _NEG
+
+    def binary(self, e: ir.Binary) -> tuple[str, int]:
+        if e.op in ("min", "max"):
+            return f"_{e.op}({self.expr(e.left)}, {self.expr(e.right)})", _ATOM
+        prec = _PREC[e.op]
+        if e.op in _CMP:  # never chained: `a < b == c` means something else in Python
+            return f"{self.at(e.left, _CMP_P + 1)} {e.op} {self.at(e.right, _CMP_P + 1)}", prec
+        rights: list[tuple[str, ir.Expr]] = []
+        node: ir.Expr = e
+        while isinstance(node, ir.Binary) and node.op in _PREC and _PREC[node.op] == prec:
+            rights.append((node.op, node.right))
+            node = node.left
+        text = self.at(node, prec)
+        for op, right in reversed(rights):
+            text += f" {op} {self.at(right, prec + 1)}"
+        return text, prec
 
     def duration(self, d: ir.Duration) -> str:
         if d.param is not None:
@@ -238,7 +287,8 @@ class _Emitter:
         out = ["class State:", '    """Everything the model keeps between ticks."""', "", "    def __init__(self) -> None:", "        self.started = False"]
         for m in spec.machines:
             out.append(f"        self.{m.name} = {m.initial}  # {m.states[m.initial].name}")
-            out.append(f"        self.{m.name}__ticks = 0")
+            if timed(m):
+                out.append(f"        self.{m.name}__ticks = 0")
         zero = self.const(0.0)
         out.append(f"        self.prev = [{', '.join(('False' if t is Ty.BOOL else zero) for t in spec.prev_slots)}]")
         out.append(f"        self.lp = [{', '.join([zero] * spec.lowpass_slots)}]")
@@ -267,7 +317,7 @@ class _Emitter:
             if i.kind is Ty.BOOL and i.size is not None:
                 w(f'in_{i.name} = np.asarray(inp["{i.name}"], dtype=bool)  # {self.cite(i.loc)}')
                 w(f"ok_{i.name} = {age}")
-            elif i.kind is Ty.BOOL:
+            elif i.kind is Ty.BOOL:  # any nonzero value is true, as the C input's byte
                 w(f'in_{i.name} = bool(inp["{i.name}"])  # {self.cite(i.loc)}')
                 w(f"ok_{i.name} = {age}")
             elif i.size is None:
@@ -281,7 +331,8 @@ class _Emitter:
         for sig in spec.signals:
             for node in plan[sig.name]:
                 self._stateful(node)
-            w(f"sig_{sig.name} = {self.expr(sig.expr)}  # {self.cite(sig.loc)}")
+            if sig.name in self.live:
+                w(f"sig_{sig.name} = {self.expr(sig.expr)}  # {self.cite(sig.loc)}")
         for m in spec.machines:
             self._machine(m)
         w("# outputs, from the post-transition states")
@@ -291,7 +342,7 @@ class _Emitter:
         if spec.invariants:
             w("violated = []")
             for inv in spec.invariants:
-                w(f"if not {self.expr(inv.expr)}:  # {self.cite(inv.loc)}")
+                w(f"if not {self.at(inv.expr, _NOT)}:  # {self.cite(inv.loc)}")
                 w(f'    violated.append("{inv.name}")')
         else:
             w("violated = []")
@@ -306,12 +357,12 @@ class _Emitter:
 
     def _stateful(self, node: ir.Expr) -> None:
         w = self.w
-        if isinstance(node, ir.Prev):
+        if isinstance(node, ir.Prev) and node.slot in self.live_prev:
             k = node.slot
             w(f"new = {self.expr(node.arg)}  # prev(), {self.cite(node.loc)}")
             w(f"prev{k} = new if first else s.prev[{k}]")
             w(f"s.prev[{k}] = new")
-        elif isinstance(node, ir.LowPass):
+        elif isinstance(node, ir.LowPass) and node.slot in self.live_lp:
             k = node.slot
             tau = node.alpha.tau
             alpha = f"p.{tau.param.name}__alpha" if tau.param else self.const(lowpass_alpha(tau.ms or 0.0, self.spec.rate_hz))
@@ -324,8 +375,10 @@ class _Emitter:
         w = self.w
         w(f"# machine {m.name}, {self.cite(m.loc)}")
         w(f"st_{m.name} = s.{m.name}")
-        w(f"t = s.{m.name}__ticks")
-        w("t = t + 1 if t < U32_MAX else t")
+        clock = timed(m)  # a machine without `after` never reads its tick counter
+        if clock:
+            w(f"t = s.{m.name}__ticks")
+            w("t = t + 1 if t < U32_MAX else t")
         first_state = True
         for st in m.states:
             trans = m.outgoing(st.index)
@@ -337,18 +390,20 @@ class _Emitter:
             for j, t in enumerate(trans):
                 cond = self.expr(t.guard)
                 if t.after is not None:
-                    cond = f"t >= {self.duration(t.after)} and {cond}"
+                    cond = f"t >= {self.duration(t.after)} and {self.at(t.guard, _AND)}"
                 w(f"{'if' if j == 0 else 'elif'} {cond}:  # -> {m.states[t.dst].name}, {self.cite(t.loc)}: {t.text}")
                 w(f"    st_{m.name} = {t.dst}")
-                w("    t = 0")
+                if clock:
+                    w("    t = 0")
             self.ind -= 1
         w(f"s.{m.name} = st_{m.name}")
-        w(f"s.{m.name}__ticks = t")
+        if clock:
+            w(f"s.{m.name}__ticks = t")
         for key in m.out_units:
             parts = [(st, st.outs[key]) for st in m.states]
             expr = self.expr(parts[-1][1])
             for st, e in reversed(parts[:-1]):
-                expr = f"{self.expr(e)} if st_{m.name} == {st.index} else {expr}"
+                expr = f"{self.at(e, _OR)} if st_{m.name} == {st.index} else {expr}"
             w(f"out_{m.name}_{key} = {expr}")
 
     def _output(self, o: ir.Output) -> None:

@@ -27,7 +27,7 @@ from pathlib import Path
 
 from .. import ir
 from ..ir import Ty
-from ..semantics import round_real
+from ..semantics import live_slots, round_real, slot_names
 
 MODES = ("ranged", "any")
 
@@ -74,14 +74,15 @@ def harness(spec: ir.Spec, mode: str = "ranged") -> str:
     ]
     for m in spec.machines:
         lines.append(f"    s.{m.name} = (uint8_t)Frama_C_interval(0, {len(m.states) - 1});")
+    prev_names, live_prev = slot_names(spec)[0], live_slots(spec)[0]  # the state fields the C backend emits
     for k, ty in enumerate(spec.prev_slots):
-        if ty is Ty.BOOL:
-            lines.append(f"    s.prev__{k} = Frama_C_nondet(0, 1) != 0;")
+        if ty is Ty.BOOL and k in live_prev:
+            lines.append(f"    s.{prev_names[k]} = Frama_C_nondet(0, 1) != 0;")
     lines.append("    s.started__ = Frama_C_nondet(0, 1) != 0;")
     lines.append("    Frama_C_make_unknown((char *)&in, sizeof in);")
     for i in spec.inputs:
-        if i.kind is Ty.BOOL:
-            lines.append(f"    in.{i.name} = Frama_C_nondet(0, 1) != 0;")
+        if i.kind is Ty.BOOL:  # a uint8_t where any byte is valid (nonzero is true)
+            lines.append(f"    in.{i.name} = (uint8_t)Frama_C_interval(0, 255);")
         elif mode == "ranged":
             lo, hi = _f32(i.lo or 0.0), _f32(i.hi or 0.0)
             fn = "Frama_C_float_interval" if real == "float" else "Frama_C_double_interval"

@@ -1,0 +1,137 @@
+"""C identifiers of a spec: constants, state slots, and the refusals that keep them distinct.
+
+Spec names are already identifiers that are no C or Python keyword (the frontend checks that);
+here the C backend refuses what only it can see: two spec names that become one C name, and a
+spec name that would shadow a header the generated code includes or a module it imports.
+"""
+
+from __future__ import annotations
+
+import re
+import sys
+from pathlib import Path
+
+from ... import ir
+from ...errors import Loc, SpecError
+from ...semantics import slot_names
+
+# The generated files are <spec name>.h / .c / .py: a name that is also a standard header (or
+# the runtime's) would shadow it for every `#include <...>` of that build, and a module name
+# would shadow the import for anyone running the model from its folder.
+C_HEADERS = frozenset({
+    "assert", "complex", "ctype", "errno", "fenv", "float", "inttypes", "iso646", "limits", "locale", "math",
+    "setjmp", "signal", "stdalign", "stdarg", "stdatomic", "stdbool", "stddef", "stdint", "stdio", "stdlib",
+    "stdnoreturn", "string", "tgmath", "threads", "time", "uchar", "wchar", "wctype", "gaitspec_runtime",
+})
+PY_MODULES = frozenset({*sys.stdlib_module_names, "numpy", "gaitspec", "cffi"})
+# Identifiers of C99 and its headers that a spec name may not take where it becomes a C name.
+C_RESERVED = frozenset({
+    "bool", "true", "false", "NULL", "int8_t", "int16_t", "int32_t", "int64_t", "uint8_t", "uint16_t", "uint32_t",
+    "uint64_t", "size_t", "_Bool", "_Complex", "_Imaginary", "inline", "restrict",
+})
+
+
+def comment(text: str) -> str:
+    """Text made safe inside a C block comment, on one line."""
+    return " ".join(text.replace("*/", "* /").replace("/*", "/ *").split())
+
+
+def _name_loc(spec: ir.Spec) -> Loc | None:
+    """Where the spec's `name:` is written (the IR keeps no location for it)."""
+    try:
+        lines = Path(spec.file).read_text(encoding="utf-8").splitlines()
+    except (OSError, UnicodeDecodeError):
+        return None
+    for k, line in enumerate(lines):
+        m = re.match(r"name:\s*", line)
+        if m:
+            return Loc(spec.file, k + 1, m.end() + 1)
+    return None
+
+
+def check_spec_name(spec: ir.Spec) -> None:
+    """Refuse a spec name whose generated files would shadow a header or module (status 2)."""
+    if spec.name in C_HEADERS:
+        raise SpecError(_name_loc(spec), f"spec name '{spec.name}' would generate {spec.name}.h, which shadows "
+                        f"the C header <{spec.name}.h>: rename the spec")
+    if spec.name in PY_MODULES:
+        raise SpecError(_name_loc(spec), f"spec name '{spec.name}' would generate {spec.name}.py, which shadows "
+                        f"the Python module '{spec.name}': rename the spec")
+
+
+class Names:
+    """The C names of one spec's entities."""
+
+    def __init__(self, spec: ir.Spec) -> None:
+        self.spec = spec
+        self.n = spec.name
+        self.P = spec.name.upper()
+        self.prev, self.lp = slot_names(spec)
+
+    def state_const(self, m: ir.Machine, index: int) -> str:
+        return f"{self.P}_{m.name.upper()}_{m.states[index].name.upper()}"
+
+    def member_const(self, p: ir.Param, index: int) -> str:
+        return f"{self.P}_{p.name.upper()}_{p.members[index].upper()}"
+
+    def param_const(self, p: ir.Param) -> str:
+        return f"{self.P}_PARAM_{p.name.upper()}"
+
+    def ramp_field(self, o: ir.Output) -> str:
+        return f"ramp_{o.name}"
+
+    def state_name_fn(self, m: ir.Machine) -> str:
+        return f"{self.n}_{m.name}_state_name"
+
+    def check(self) -> None:
+        """Refuse specs whose names would make two C identifiers the same (`a`.`b_c` and `a_b`.`c`)."""
+        check_spec_name(self.spec)
+        spec = self.spec
+        seen: dict[str, str] = {}
+
+        def claim(ident: str, what: str, loc: Loc | None) -> None:
+            if ident in seen and seen[ident] != what:
+                raise SpecError(loc, f"{what} and {seen[ident]} both become the C name {ident}: rename one")
+            seen[ident] = what
+
+        for word in ("H", "GENERATOR_FORMAT", "SPEC_HASH", "SPEC_HASH32", "RATE_HZ", "N_INPUTS", "N_PARAMS",
+                     "N_MACHINES", "N_OUTPUTS", "N_INVARIANTS", "CHECK_INVARIANTS", "OK", "EUNKNOWN", "ERANGE",
+                     "PARAM_COUNT"):
+            claim(f"{self.P}_{word}", "a generated macro", None)
+        for word in ("inputs", "params", "state", "outputs", "real", "param_id", "ramp", "params_init", "set_param",
+                     "init", "step"):
+            claim(f"{self.n}_{word}", "a generated type or function", None)
+        for p in spec.params:
+            claim(self.param_const(p), f"parameter {p.name}", p.loc)
+            for k, member in enumerate(p.members):
+                claim(self.member_const(p, k), f"enum member {p.name}.{member}", p.loc)
+        for m in spec.machines:
+            claim(self.state_name_fn(m), f"machine {m.name}'s state-name function", m.loc)
+            for st in m.states:
+                claim(self.state_const(m, st.index), f"state {m.name}.{st.name}", st.loc)
+        fields: dict[str, str] = {}
+        for i in spec.inputs:
+            for f in (i.name, f"{i.name}_age_ms"):
+                if f in fields:
+                    raise SpecError(i.loc, f"input field {f} is both {fields[f]} and input {i.name}'s")
+                fields[f] = f"input {i.name}'s"
+        state_fields: dict[str, str] = {"started__": "the first-tick flag"}
+        slots = [(name, "a prev() slot") for name in self.prev] + [(name, "a lowpass() slot") for name in self.lp]
+        for m in spec.machines:
+            for f, what in ((m.name, f"machine {m.name}"), (f"{m.name}__ticks", f"machine {m.name}'s tick counter")):
+                state_fields[f] = what
+        for o in spec.ramped():
+            if self.ramp_field(o) in state_fields:
+                raise SpecError(o.loc, f"the ramp of output {o.name} and {state_fields[self.ramp_field(o)]} "
+                                f"both become the state field {self.ramp_field(o)}: rename one")
+            state_fields[self.ramp_field(o)] = f"the ramp of output {o.name}"
+        for name, what in slots:  # slot names yield to the spec's own names
+            if name in state_fields:
+                raise SpecError(None, f"{what} and {state_fields[name]} both become the state field {name}: "
+                                "rename one")
+            state_fields[name] = what
+        named: list[tuple[str, Loc]] = [(e.name, e.loc) for e in spec.inputs] + [(e.name, e.loc) for e in spec.params]
+        named += [(e.name, e.loc) for e in spec.machines] + [(e.name, e.loc) for e in spec.outputs]
+        for name, loc in named:
+            if name in C_RESERVED:
+                raise SpecError(loc, f"'{name}' is a C name the generated code uses: rename it")
