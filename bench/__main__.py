@@ -3,7 +3,8 @@
 - step cost: callgrind instructions per tick, generated C step against a hand-written one;
 - M4F cost: QEMU instructions per tick of the generated step on a Cortex-M4F, and its size;
 - CAN codec size: the cantools pack/unpack and the CAN glue, x86-64 and Cortex-M4F objects;
-- detection accuracy of the three frameworks on the bundled recordings.
+- detection accuracy of the three frameworks on the bundled recordings;
+- C runtime: frame loss and latency of each transport over loopback, SYNC and timer ticks.
 
 Instruction counts and ratios measured in the same run are the figures to quote; wall-clock
 times on a shared machine are not.

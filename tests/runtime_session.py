@@ -48,6 +48,7 @@ class RtSession:
         self.k = 0
         hb = binding.heartbeat
         self.hb_ticks = binding.cycle_ticks(hb.message) if hb is not None else 0
+        self.status_ticks = binding.cycle_ticks(binding.status.message)
 
     def send(self, frames: list[tuple[int, bytes]]) -> None:
         for fid, data in frames:
@@ -84,10 +85,12 @@ class RtSession:
         self.send([*frames, self.b.encode_sync()])
         k = self.k
         hb_due = self.hb_ticks > 0 and k % self.hb_ticks == 0
+        st_due = k % self.status_ticks == 0
 
         def done(got: list[can.Message]) -> bool:
             t = self.decode(got)
-            return t.status is not None and t.status.tick == k & 0xFFFF and (not hb_due or t.heartbeat is not None)
+            return (len(t.torques) == len(self.b.drives) and (not st_due or (t.status is not None and t.status.tick == k & 0xFFFF))
+                    and (not hb_due or t.heartbeat is not None))
 
         t = self.decode(self.recv_frames(done))
         self.k += 1

@@ -9,10 +9,12 @@
  *          tick they arrive before (k * period), so a run is deterministic.
  * SIGTERM / SIGINT end the loop; the zero-torque commands go out before exit. */
 #include <errno.h>
+#include <sched.h>
 #include <signal.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/mman.h>
 #include <time.h>
 
 #include "gs_core.h"
@@ -70,6 +72,7 @@ typedef struct {
     const char *tick;
     const char *log_path;
     double duration_s;
+    int rt_priority; /* SCHED_FIFO priority, 0: the default scheduler */
 } options;
 
 static void usage(FILE *to)
@@ -94,6 +97,8 @@ static void usage(FILE *to)
         "                      sync: a SYNC frame (id 0x%lx) starts each tick\n"
         "  --log FILE          per-tick binary log (see docs/runtime.md for its reader)\n"
         "  --duration S        stop after S seconds (default: run until SIGTERM / SIGINT)\n"
+        "  --rt-priority N     run under SCHED_FIFO at priority N (1..99) with memory locked,\n"
+        "                      as a controller board should (needs CAP_SYS_NICE)\n"
         "  --help              this text\n"
         "\n"
         "Prints `listening on WHERE` once ready and, on exit, frames received, sent and\n"
@@ -189,6 +194,13 @@ static int parse_args(int argc, char **argv, options *o, char *host, size_t host
             if (end == v || *end != '\0' || !(o->duration_s >= 0.0)) {
                 return bad_option("--duration must be seconds >= 0", v);
             }
+        } else if (strcmp(a, "--rt-priority") == 0) {
+            char *end = NULL;
+            long prio = strtol(v, &end, 10);
+            if (end == v || *end != '\0' || prio < 1 || prio > 99) {
+                return bad_option("--rt-priority must be 1..99", v);
+            }
+            o->rt_priority = (int)prio;
         } else {
             return bad_option("unknown option", a);
         }
@@ -470,6 +482,16 @@ int main(int argc, char **argv)
     if (o.tr.allow_remote && o.tr.listen_host != NULL && strncmp(o.tr.listen_host, "127.", 4) != 0) {
         (void)fprintf(stderr, "gaitspec-rt: warning: listening on %s, not loopback: anyone who reaches it commands the drives\n",
                       g_transport.where);
+    }
+    if (o.rt_priority > 0) {
+        struct sched_param sp;
+        memset(&sp, 0, sizeof sp);
+        sp.sched_priority = o.rt_priority;
+        if (sched_setscheduler(0, SCHED_FIFO, &sp) != 0 || mlockall(MCL_CURRENT | MCL_FUTURE) != 0) {
+            (void)fprintf(stderr, "gaitspec-rt: --rt-priority %d: %s\n", o.rt_priority, strerror(errno));
+            gs_transport_close(&g_transport);
+            return 1;
+        }
     }
     gs_core_init(&g_core);
     (void)printf("gaitspec-rt: %s (spec hash %08lx), tick %s every %lu us, transport %s\n", GS_SPEC_NAME,

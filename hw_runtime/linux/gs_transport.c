@@ -394,6 +394,15 @@ static void read_conn(gs_transport *t, gs_conn *c)
             return;
         }
         r = read(c->fd, buf, room < sizeof buf ? room : sizeof buf);
+#ifdef TCP_QUICKACK
+        if (c->stream) {
+            /* ack at once (Linux clears this after each read): a client that sends a tick's
+             * frames as separate small writes otherwise waits out Nagle against our delayed
+             * ack, 40 ms, before its SYNC leaves */
+            int one = 1;
+            (void)setsockopt(c->fd, IPPROTO_TCP, TCP_QUICKACK, &one, (socklen_t)sizeof one);
+        }
+#endif
         if (r > 0) {
             feed(t, c, buf, (size_t)r);
             if (c->fd < 0) {

@@ -1,0 +1,236 @@
+"""C runtime over loopback: frame loss and latency of each transport, tick for tick and timed.
+
+Builds gaitspec-rt with `gaitspec build` for the default spec (100 Hz) and, when present, the
+1 kHz test spec, and drives it with a stock python-can client on this machine:
+
+- sync: the client sends a tick's sensor frames and the SYNC, then waits for that tick's drive
+  commands; the round trip (SYNC sent -> last command received) is the whole path through the
+  transport, the core and back. Lost = sensor frames the runtime did not count + commands not received.
+- timer: the runtime ticks on its own clock (clock_nanosleep, absolute deadlines) while the
+  client streams the sensor frames at their cycle times; the runtime reports deadline misses,
+  its sensor-frame-read to commands-sent latency and its wake-up lateness; once more under
+  SCHED_FIFO (`--rt-priority 50`) where the machine allows it.
+
+Wall-clock figures on a shared 2-core machine are indicative, not a specification.
+
+    python bench/runtime_latency.py [--seconds S] [--ticks N]
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import logging
+import re
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import can
+import numpy as np
+
+from gaitspec.can import CanBinding, load_can_binding
+from gaitspec.cli import main as gaitspec_main
+from gaitspec.frontend import load_spec
+
+ROOT = Path(__file__).resolve().parent.parent
+CASES = [
+    ("carry_assist 100 Hz", ROOT / "spec" / "carry_assist.yaml", ROOT / "spec" / "bindings" / "can_carry_assist.yaml"),
+    ("1 kHz test spec", ROOT / "tests" / "specs" / "carry_assist_1khz.yaml",
+     ROOT / "tests" / "specs" / "can_carry_assist_1khz.yaml"),
+]
+
+
+@dataclass
+class Row:
+    case: str
+    transport: str
+    mode: str
+    ticks: int
+    sent: int
+    lost: int
+    p50_us: float
+    p99_us: float
+    max_us: float
+    misses: str
+
+
+def _values(spec: Any, k: int) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for i in spec.inputs:
+        if i.kind.name == "BOOL":
+            out[i.name] = 1.0
+        else:
+            lo = i.lo if i.lo is not None else 0.0
+            hi = i.hi if i.hi is not None else 1.0
+            x = lo + (hi - lo) * (0.25 + 0.25 * np.sin(k / 50.0))
+            out[i.name] = [x] * i.size if i.size else x
+    return out
+
+
+def _start(binary: Path, transport: str, tick: str, extra: list[str]) -> tuple[subprocess.Popen[str], int]:
+    argv = [str(binary), "--transport", transport, "--listen", "127.0.0.1:0", "--tick", tick, *extra]
+    p = subprocess.Popen(argv, stdout=subprocess.PIPE, text=True)
+    assert p.stdout is not None
+    for line in p.stdout:
+        if line.startswith("listening on "):
+            return p, int(line.rsplit(":", 1)[1])
+    raise RuntimeError("gaitspec-rt did not start")
+
+
+def _bus(transport: str, port: int) -> can.BusABC:
+    if transport == "socketcand":
+        return can.Bus(interface="socketcand", host="127.0.0.1", port=port, channel="can0")
+    return can.Bus(interface="slcan", channel=f"socket://127.0.0.1:{port}", sleep_after_open=0)
+
+
+def _close(bus: can.BusABC) -> None:
+    with contextlib.suppress(can.CanError):  # SLCAN writes its close command to a peer that may have gone
+        bus.shutdown()
+
+
+def _stop(p: subprocess.Popen[str]) -> str:
+    p.terminate()
+    out, _ = p.communicate(timeout=20)
+    return out
+
+
+def _stat(out: str, name: str) -> int:
+    m = re.search(rf"^{name}: (\d+)", out, re.M)
+    return int(m.group(1)) if m else -1
+
+
+def _msg(fid: int, data: bytes) -> can.Message:
+    return can.Message(arbitration_id=fid, data=data, is_extended_id=fid > 0x7FF, is_fd=len(data) > 8)
+
+
+def bench_sync(case: str, binary: Path, spec: Any, b: CanBinding, transport: str, ticks: int) -> Row:
+    p, port = _start(binary, transport, "sync", [])
+    bus = _bus(transport, port)
+    rtts: list[float] = []
+    sent = 0
+    commands = 0
+    cmd_ids = {d.command.frame_id for d in b.drives}
+    try:
+        for k in range(ticks):
+            frames = b.encode_inputs(_values(spec, k), k)
+            for f in frames:
+                bus.send(_msg(*f))
+            sent += len(frames)
+            t0 = time.perf_counter()
+            bus.send(_msg(*b.encode_sync()))
+            this_tick = 0
+            while this_tick < len(cmd_ids):  # the tick's commands; status and heartbeat follow
+                m = bus.recv(2.0)
+                if m is None:
+                    break
+                if m.arbitration_id in cmd_ids:
+                    this_tick += 1
+            if this_tick == len(cmd_ids):
+                rtts.append(time.perf_counter() - t0)
+            commands += this_tick
+    finally:
+        _close(bus)
+    out = _stop(p)
+    received = _stat(out, "frames received") - ticks  # without the SYNCs
+    lost = (sent - received) + (len(cmd_ids) * ticks - commands)
+    us = np.array(rtts) * 1e6
+    return Row(case, transport, "sync: SYNC -> commands", ticks, sent, lost, *np.percentile(us, [50, 99]), us.max(), "-")
+
+
+def bench_timer(case: str, binary: Path, spec: Any, b: CanBinding, transport: str, seconds: float,
+                fifo: bool = False) -> Row:
+    extra = ["--duration", str(seconds + 1.0), *(["--rt-priority", "50"] if fifo else [])]
+    p, port = _start(binary, transport, "timer", extra)
+    bus = _bus(transport, port)
+    period = 1.0 / spec.rate_hz
+    sent = 0
+    cmd_ids = {d.command.frame_id for d in b.drives}
+    got = [0]
+    done = threading.Event()
+
+    def reader() -> None:
+        while not done.is_set():
+            m = bus.recv(0.05)
+            if m is not None and m.arbitration_id in cmd_ids:
+                got[0] += 1
+
+    th = threading.Thread(target=reader, daemon=True)
+    th.start()
+    try:
+        t0 = time.perf_counter()
+        k = 0
+        while time.perf_counter() - t0 < seconds:
+            for f in b.encode_inputs(_values(spec, k), k):
+                bus.send(_msg(*f))
+                sent += 1
+            k += 1
+            time.sleep(max(0.0, t0 + k * period - time.perf_counter()))
+        out = p.communicate(timeout=seconds + 20)[0]
+    finally:
+        done.set()
+        th.join()
+        _close(bus)
+    lost = sent - _stat(out, "frames received") + _stat(out, "frames dropped")
+    lat = re.search(r"^latency us .*: p50 (\d+) p99 (\d+) max (\d+)", out, re.M)
+    p50, p99, mx = (float(x) for x in lat.groups()) if lat else (float("nan"),) * 3
+    return Row(case, transport, "timer" + (" FIFO" if fifo else "") + ": frame read -> commands", _stat(out, "ticks"), sent, lost, p50, p99, mx,
+               str(_stat(out, "deadline misses")))
+
+
+def _fifo_allowed(binary: Path) -> bool:
+    res = subprocess.run([str(binary), "--rt-priority", "50", "--duration", "0.01", "--listen", "127.0.0.1:0"],
+                         capture_output=True, text=True)
+    return res.returncode == 0
+
+
+def _size(binary: Path) -> str:
+    res = subprocess.run(["size", str(binary)], capture_output=True, text=True)
+    if res.returncode != 0:
+        return f"{binary.stat().st_size} bytes"
+    text, data, bss = res.stdout.splitlines()[1].split()[:3]
+    return f"{binary.stat().st_size} bytes on disk; text {text}, data {data}, bss {bss} (static buffers, no heap)"
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--seconds", type=float, default=5.0, help="timer-mode run length (default 5)")
+    ap.add_argument("--ticks", type=int, default=1000, help="SYNC-mode ticks over socketcand (default 1000; SLCAN a fifth)")
+    args = ap.parse_args(sys.argv[1:])
+    logging.getLogger("can").setLevel(logging.ERROR)  # python-can warns of every split TCP read
+    rows: list[Row] = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for case, spec_path, binding_path in CASES:
+            if not (spec_path.exists() and binding_path.exists()):
+                print(f"({case}: {spec_path.relative_to(ROOT)} not present, skipped)")
+                continue
+            out = Path(tmp) / spec_path.stem
+            if gaitspec_main(["build", str(spec_path), "--can", str(binding_path), "-o", str(out)]) != 0:
+                return 1
+            binary = out / "gaitspec-rt"
+            print(f"{case}: gaitspec-rt {_size(binary)}")
+            spec = load_spec(spec_path)
+            b = load_can_binding(spec, binding_path)
+            for transport in ("socketcand", "slcan"):
+                n = args.ticks if transport == "socketcand" else max(args.ticks // 5, 10)
+                rows.append(bench_sync(case, binary, spec, b, transport, n))
+                rows.append(bench_timer(case, binary, spec, b, transport, args.seconds))
+                if transport == "socketcand" and _fifo_allowed(binary):
+                    rows.append(bench_timer(case, binary, spec, b, transport, args.seconds, fifo=True))
+    print()
+    print(f"| {'case':<20} | {'transport':<10} | {'measure':<34} | {'ticks':>6} | {'sent':>6} | {'lost':>4} | "
+          f"{'p50 us':>7} | {'p99 us':>7} | {'max us':>7} | misses |")
+    print(f"|{'-' * 22}|{'-' * 12}|{'-' * 36}|{'-' * 8}|{'-' * 8}|{'-' * 6}|{'-' * 9}|{'-' * 9}|{'-' * 9}|{'-' * 8}|")
+    for r in rows:
+        print(f"| {r.case:<20} | {r.transport:<10} | {r.mode:<34} | {r.ticks:>6} | {r.sent:>6} | {r.lost:>4} | "
+              f"{r.p50_us:>7.0f} | {r.p99_us:>7.0f} | {r.max_us:>7.0f} | {r.misses:>6} |")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
