@@ -19,7 +19,7 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 
 status = 0
-for script in ("step_cost.py", "m4f_cost.py", "can_codec_size.py", "accuracy.py"):
+for script in ("step_cost.py", "m4f_cost.py", "can_codec_size.py", "accuracy.py", "runtime_latency.py"):
     print(f"## {script.removesuffix('.py').replace('_', ' ')}\n", flush=True)
     sys.argv = [str(HERE / script)]
     status |= runpy.run_path(str(HERE / script), run_name="bench")["main"]()
