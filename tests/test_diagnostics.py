@@ -15,7 +15,7 @@ import pytest
 from gaitspec.backends.c_model import generate_c
 from gaitspec.backends.python_model import generate_python
 from gaitspec.cli import main
-from gaitspec.frontend import LIMITS, parse_spec
+from gaitspec.frontend import LIMITS, load_spec, parse_spec
 
 from .limit_specs import DEEPEST, limit_spec
 
@@ -247,3 +247,10 @@ def test_byte_order_mark_is_accepted(tmp_path: Path, capsys: pytest.CaptureFixtu
     assert status == 2  # the mark is skipped; columns on the first line are unchanged
     assert _headers(err) == [f"{path}:8:11: error: unknown name 'zz'"]
     assert parse_spec("\ufeff" + limit_spec("a > 0")).name == "lim"
+
+
+def test_crlf_line_ends_read_as_lf(tmp_path: Path) -> None:
+    lf, crlf = tmp_path / "lf.yaml", tmp_path / "crlf.yaml"
+    lf.write_bytes(limit_spec("a > 0").encode())
+    crlf.write_bytes(limit_spec("a > 0").replace("\n", "\r\n").encode())
+    assert load_spec(crlf).source_hash == load_spec(lf).source_hash

@@ -55,7 +55,7 @@ CASES = [
     ("unit_compare", edit('s1: "x > th"', 's1: "x > v"'), "> v", "unit mismatch in comparison '>': N vs deg/s"),
     ("unit_sum", edit('s1: "x > th"', 's1: "x + v > th"'), "+ v", "unit mismatch in '+': N vs deg/s"),
     ("default_out_of_range", edit("default: 50", "default: 500"), "default: 500|500", "default 500 is outside the range [0, 100]"),
-    ("duplicate_state", edit("states: [a, b]", "states: [a, b, a]"), "a]", "duplicate state 'a' (first at line 17)"),
+    ("duplicate_state", edit("states: [a, b]", "states: [a, b, a]"), "a]", "duplicate state 'a' (first at column 14)"),
     ("missing_initial", edit("    initial: a\n", ""), "m:\n", "machine 'm' has no 'initial' state"),
     ("initial_not_state", edit("initial: a", "initial: c"), "c\n", "initial state 'c' is not one of the states of 'm': ['a', 'b']"),
     ("causality_cycle",

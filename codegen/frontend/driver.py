@@ -153,4 +153,5 @@ def load_spec(path: str | Path, overrides: dict[str, str] | None = None) -> ir.S
         text = data.decode("utf-8")
     except UnicodeDecodeError as exc:
         raise _undecodable(data, str(path), exc) from None
-    return parse_spec(text, str(path), overrides)
+    # Line ends read as text files are (CRLF and CR as LF), so the spec hash does not depend on them.
+    return parse_spec(text.replace("\r\n", "\n").replace("\r", "\n"), str(path), overrides)

@@ -60,7 +60,9 @@ def states(machine: str, m: Map, loc: Loc) -> list[ir.State]:
     for n, sloc in items:
         ident(n, sloc, "state")
         if n in seen:
-            raise SpecError(sloc, f"duplicate state '{n}' (first at line {seen[n].line})")
+            first = seen[n]
+            at = f"column {first.col}" if first.line == sloc.line else f"line {first.line}"
+            raise SpecError(sloc, f"duplicate state '{n}' (first at {at})")
         seen[n] = sloc
         out.append(ir.State(n, len(out), {}, None, "", sloc))
     if len(out) < 1:
