@@ -325,8 +325,8 @@ def test_eva_harness_catches_a_seeded_out_of_bounds_access(tmp_path: Path) -> No
 
     assert shutil.which("frama-c"), "frama-c is not installed (apt-get install frama-c-base)"
     src = GENERATED_C.read_text()
-    assert "s->ramp__k[1]" in src
-    (tmp_path / "carry_assist.c").write_text(src.replace("s->ramp__k[1]", "s->ramp__k[2]", 1))
+    assert "in->fsr_l[7]" in src  # the last of the 8 insole sensors: [8] reads past the array
+    (tmp_path / "carry_assist.c").write_text(src.replace("in->fsr_l[7]", "in->fsr_l[8]", 1))
     (tmp_path / "carry_assist.h").write_text((GENERATED_C.parent / "carry_assist.h").read_text())
     res = run_eva(load_spec(DEFAULT_SPEC), tmp_path, "ranged", work=tmp_path / "eva")
     assert res.alarms >= 1
