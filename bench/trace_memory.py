@@ -29,6 +29,7 @@ from gaitspec.sim.traces.tracefile import bundled_recording
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 SPEC = ROOT / "spec" / "carry_assist.yaml"
+BINDING = ROOT / "spec" / "bindings" / "physionet_gaitpdb.yaml"
 TARGET_MB = 2048.0
 # Measure the child alone: a fresh interpreter waits for the command and reports its peak.
 _PEAK = ("import resource, subprocess, sys; rc = subprocess.run(sys.argv[1:], stdout=subprocess.DEVNULL).returncode; "
@@ -58,9 +59,9 @@ def write_recording(path: Path, rows: int, rate_hz: float) -> None:
                              for i in range(start, min(start + step, rows))))
 
 
-def measure(case: str, spec: Path, trace: Path, rows: int, ticks: int, backend: str) -> Row:
+def measure(case: str, spec: Path, trace: Path, rows: int, ticks: int, backend: str, *extra: str) -> Row:
     cmd = [sys.executable, "-c", _PEAK, sys.executable, "-m", "gaitspec.cli", "simulate", str(spec),
-           "--trace", str(trace), "--backend", backend]
+           "--trace", str(trace), "--backend", backend, *extra]
     t0 = time.perf_counter()
     out = subprocess.run(cmd, check=True, capture_output=True, text=True).stdout.split()
     wall = time.perf_counter() - t0
@@ -88,13 +89,17 @@ def main() -> int:
         if not args.no_hour:
             hour = d / "hour_1khz.csv"
             write_recording(hour, 3_600_000, 1000.0)
-            results.append(measure("1 h at 1 kHz, 100 Hz spec, python", SPEC, hour, 3_600_000, 360_000, "python"))
+            binding = d / "insoles_1khz.yaml"  # the bundled insole binding, at the log's rate
+            binding.write_text(BINDING.read_text(encoding="utf-8").replace("rate_hz: 100}", "rate_hz: 1000}"),
+                               encoding="utf-8")
+            results.append(measure("1 h at 1 kHz, 100 Hz spec, python", SPEC, hour, 3_600_000, 360_000, "python",
+                                   "--binding", str(binding)))
             if args.hour_at_1khz:
                 spec_1k = d / "carry_assist_1khz.yaml"
                 spec_1k.write_text(SPEC.read_text(encoding="utf-8").replace("\nrate_hz: 100\n", "\nrate_hz: 1000\n"),
                                    encoding="utf-8")
                 results.append(measure("1 h at 1 kHz, 1 kHz spec, python", spec_1k, hour, 3_600_000, 3_600_000,
-                                       "python"))
+                                       "python", "--binding", str(binding)))
     print("| case | rows | file MB | ticks | peak RSS MB | wall s |")
     print("|---|---:|---:|---:|---:|---:|")
     for r in results:

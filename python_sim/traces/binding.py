@@ -41,8 +41,9 @@ class Binding:
 
 def bundled_bindings() -> list[Path]:
     root = resources.files("gaitspec.specs").joinpath("bindings")
-    # can_*.yaml are CAN bindings (gaitspec.can), not trace bindings
-    return sorted(Path(str(p)) for p in root.iterdir() if str(p).endswith(".yaml") and not p.name.startswith("can_"))
+    # can_*.yaml are CAN bindings (gaitspec.can), not trace bindings; hidden files are no one's
+    return sorted(Path(str(p)) for p in root.iterdir()
+                  if p.name.endswith(".yaml") and not p.name.startswith(("can_", ".")))
 
 
 def load_binding(path: str | Path) -> Binding:

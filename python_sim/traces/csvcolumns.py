@@ -12,6 +12,7 @@ accepted at the end of the file only, so that this numbering holds.
 from __future__ import annotations
 
 import csv
+import io
 import itertools
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -140,23 +141,23 @@ class CsvColumns:
 
     def _parse(self, raw: list[bytes], first_line: int) -> tuple[np.ndarray, np.ndarray | None]:
         """A chunk of lines as (values, present); present is None when every cell has a value."""
-        lines = self._lines_of(raw, first_line)
-        width = len(self.header)
-        if self._blank is None and all(line.strip() for line in lines) and not any('"' in x for x in lines):
+        data = b"".join(raw)
+        try:
+            text = data.decode("utf-8")
+        except UnicodeDecodeError:
+            for j, line in enumerate(raw):
+                self._decode(line, first_line + j)
+            raise
+        if self._blank is None and '"' not in text:
             try:
-                fast = np.loadtxt(lines, delimiter=",", dtype=np.float64, comments=None, ndmin=2)
+                fast = np.loadtxt(io.StringIO(text), delimiter=",", dtype=np.float64, comments=None, ndmin=2)
             except ValueError:
                 pass
             else:
-                if fast.shape == (len(lines), width):
+                # numpy skips empty lines: a short result sends the chunk to the row-by-row reader
+                if fast.shape == (len(raw), len(self.header)):
                     return fast, None
-        return self._parse_rows(lines, first_line)
-
-    def _lines_of(self, raw: list[bytes], first_line: int) -> list[str]:
-        try:
-            return [line.decode("utf-8").rstrip("\r\n") for line in raw]
-        except UnicodeDecodeError:
-            return [self._decode(line, first_line + j).rstrip("\r\n") for j, line in enumerate(raw)]
+        return self._parse_rows([line.rstrip("\r") for line in text.split("\n")[:len(raw)]], first_line)
 
     def _parse_rows(self, lines: list[str], first_line: int) -> tuple[np.ndarray, np.ndarray]:
         width = len(self.header)
