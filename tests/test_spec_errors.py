@@ -69,6 +69,8 @@ CASES = [
     ("enum_unknown_member", edit('s1: "x > th"', 's1: "mode == three"'), "three", "compare enum parameter 'mode' with one of its members: one, two"),
     ("stateful_in_guard", edit('when: "s1"}', 'when: "prev(s1)"}'), "prev(s1)", "prev() keeps state between ticks and is only allowed in signals: define a signal for it"),
     ("signal_used_before_defined", edit('s1: "x > th"', 's0: "s1"\n  s1: "x > th"'), "s1\"\n", "signal 's1' is defined later: a signal may only use those above it"),
+    ("signal_uses_itself", edit('s1: "x > th"', 's1: "s1 or x > th"'), "s1 or", "signal 's1' refers to itself: a signal may only use those above it"),
+    ("output_uses_itself", edit('"if m.b then 1 else 0"', '"if m.b then y else 0"'), "y else", "output 'y' refers to itself: an output may only use those above it"),
     ("output_in_guard", edit('when: "s1"}', 'when: "y > 0"}'), "y > 0", "output 'y' is computed after the machines step: only outputs and invariants may read it"),
     ("unknown_function", edit('s1: "x > th"', 's1: "sqrt(x) > th"'), "sqrt", "unknown function 'sqrt' (have: abs, clamp, crosses_down, crosses_up, falling, lowpass, max, min, peak, prev, rising, settled, sum, valid)"),
     ("wrong_arity", edit('s1: "x > th"', 's1: "clamp(x, 0) > th"'), "clamp", "clamp() takes 3 arguments, got 2"),

@@ -153,6 +153,9 @@ class Checker:
         if n in b.machines:
             raise self.err(node, f"'{n}' is a machine: write {n}.<state> or {n}.<output key>")
         section, index = b.declared.get(n, ("", -1))
+        if section in ("signal", "output") and sc.where == section and index == getattr(sc, f"{section}s"):
+            article = "an" if section == "output" else "a"
+            raise self.err(node, f"{section} '{n}' refers to itself: {article} {section} may only use those above it")
         if section == "signal":
             if index >= sc.signals:
                 raise self.err(node, f"signal '{n}' is defined later: a signal may only use those above it")
