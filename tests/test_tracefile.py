@@ -152,3 +152,33 @@ def test_plain_time_column_in_binding_still_accepted(tmp_path: Path, default_spe
     b = _write(tmp_path / "b.yaml", "binding: 1\ntime: clock\ninputs:\n  emg: {column: x}\n")
     csv = _write(tmp_path / "t.csv", "clock,x\n0,0.5\n0.01,0.25\n")
     assert list(load_trace(default_spec, csv, b).values["emg"]) == [0.5, 0.25]  # exact in float32
+
+
+_PEAK_OF_LOAD = """
+import resource, sys
+from gaitspec.frontend import load_spec
+from gaitspec.sim.traces.tracefile import load_trace
+trace = load_trace(load_spec(sys.argv[1]), sys.argv[2])
+print(trace.ticks, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)
+"""
+
+
+def test_reading_memory_grows_by_the_columns_kept_not_by_the_text(tmp_path: Path) -> None:
+    """Peak RSS per extra row of a 21-column insole log: the kept columns in float32 with the
+    ticks' times and ages (measured about 280 bytes a row), not the text (1600 bytes a row when
+    the reader held every cell as a string)."""
+    import subprocess
+    import sys
+
+    lines = (DATA / "gaitpdb_GaCo01_01.csv").read_text().splitlines()
+    body = [line.split(",", 1)[1] for line in lines[1:]]
+    peaks = []
+    for rows in (100_000, 400_000):
+        path = tmp_path / f"log{rows}.csv"
+        path.write_text(lines[0] + "\n" + "".join(f"{i / 100:.2f},{body[i % len(body)]}\n" for i in range(rows)))
+        out = subprocess.run([sys.executable, "-c", _PEAK_OF_LOAD, str(ROOT / "spec" / "carry_assist.yaml"),
+                              str(path)], check=True, capture_output=True, text=True).stdout.split()
+        assert int(out[0]) == rows
+        peaks.append(int(out[1]) * 1024)
+    per_row = (peaks[1] - peaks[0]) / 300_000
+    assert per_row < 500, f"{per_row:.0f} bytes of peak memory per row"
