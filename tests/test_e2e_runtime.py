@@ -9,6 +9,9 @@ Faults are injected over the bus, each with the reaction the supervisor and the 
 
 from __future__ import annotations
 
+import subprocess
+import sys
+import threading
 import time
 from collections.abc import Iterator
 from dataclasses import dataclass
@@ -19,7 +22,6 @@ import can
 import pytest
 
 from gaitspec import ir
-from gaitspec.backends.runtime_build import build_runtime
 from gaitspec.can import load_can_binding
 from gaitspec.frontend import load_spec
 from gaitspec.sim.can.bus import open_bus
@@ -31,7 +33,7 @@ from gaitspec.sim.synthetic import Enable, GaitParams, SensorFault, synthetic_tr
 from gaitspec.sim.traces.trace import Trace
 from gaitspec.sim.traces.tracefile import bundled_recording, load_trace
 
-from .conftest import DEFAULT_SPEC, ROOT
+from .conftest import ROOT
 from .runtime_procs import Proc
 
 BITS = fault_bits()
@@ -46,18 +48,36 @@ class Runtime:
     binary: Path
 
 
+BUILDS = {  # name -> (spec, CAN binding), relative to the repository
+    "own100": ("spec/carry_assist.yaml", "spec/bindings/can_carry_assist.yaml"),
+    "ak1k": ("tests/specs/carry_assist_1khz.yaml", "tests/specs/can_carry_assist_1khz.yaml"),
+}
+
+
 @pytest.fixture(scope="module")
-def rt100(tmp_path_factory: pytest.TempPathFactory) -> Runtime:
-    spec = load_spec(DEFAULT_SPEC)
-    path = ROOT / "spec" / "bindings" / "can_carry_assist.yaml"
-    binding = load_can_binding(spec, path)
-    out = tmp_path_factory.mktemp("rt100")
-    build = build_runtime(spec, binding, "spec/carry_assist.yaml", "spec/bindings/can_carry_assist.yaml", out)
-    return Runtime(spec, binding, build.binary)
+def runtimes(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Runtime]:
+    """Each runtime built as a user builds it, `gaitspec build SPEC --can BINDING -o DIR` (in parallel)."""
+    root = tmp_path_factory.mktemp("runtimes")
+    procs = {name: subprocess.Popen([sys.executable, "-m", "gaitspec.cli", "build", spec, "--can", binding,
+                                     "-o", str(root / name)], cwd=ROOT, stdout=subprocess.PIPE,
+                                    stderr=subprocess.PIPE, text=True)
+             for name, (spec, binding) in BUILDS.items()}
+    out: dict[str, Runtime] = {}
+    for name, p in procs.items():
+        _, err = p.communicate(timeout=300)
+        assert p.returncode == 0, err
+        spec = load_spec(ROOT / BUILDS[name][0])
+        out[name] = Runtime(spec, load_can_binding(spec, ROOT / BUILDS[name][1]), root / name / "gaitspec-rt")
+    return out
+
+
+@pytest.fixture(scope="module")
+def rt100(runtimes: dict[str, Runtime]) -> Runtime:
+    return runtimes["own100"]
 
 
 @pytest.fixture
-def started(rt100: Runtime) -> Iterator[Any]:
+def started() -> Iterator[Any]:
     procs: list[Proc] = []
 
     def start(rt: Runtime, tick: str = "sync") -> Proc:
@@ -85,6 +105,11 @@ def stop(proc: Proc) -> str:
     return out
 
 
+def replay_port_faults(pb: PlaybackResult) -> list[int]:
+    """Status ticks whose fault bits carry an overrun or a lost transport (the port's faults)."""
+    return [s["tick"] for s in pb.statuses if s["fault_bits"] & (BITS.overrun | BITS.transport)]
+
+
 def replayed(rt: Runtime, log: Path) -> ReplayResult:
     res = replay_log(rt.spec, rt.binding, read_log(log))
     assert res.first is None, str(res.first)
@@ -102,23 +127,74 @@ def first_tick(statuses: list[dict[str, Any]], pred: Any) -> int:
 # ---------------------------------------------------------------- 100 Hz, a whole recording
 
 
-def test_sync_whole_recording_equals_the_model(rt100: Runtime, started: Any, tmp_path: Path) -> None:
-    trace = load_trace(rt100.spec, bundled_recording("gaitpdb_GaCo01_01.csv"))
+def report(what: str, pb: PlaybackResult, wall_s: float) -> None:
+    frames = pb.stats.sent + pb.stats.received
+    print(f"\n{what}: {pb.ticks} ticks in {wall_s:.1f} s, {frames} frames ({frames / pb.stats.elapsed_s:.0f} frames/s), "
+          f"lost {pb.stats.lost} of {pb.stats.expected}; {pb.stats.latency_summary()}; {pb.lateness}")
+
+
+def test_sync_whole_recording(rt100: Runtime, started: Any, tmp_path: Path) -> None:
+    """A whole bundled recording (GaitPrint hip velocities, 50 s) as the drives' replies, the
+    actuators-velocity framework chosen over the bus before tick 0."""
+    rt = rt100
+    trace = load_trace(rt.spec, bundled_recording("gaitprint_healthy_young.csv"))
+    proc = started(rt)
+    log = tmp_path / "whole.blf"
+    t0 = time.perf_counter()
+    pb = play(rt, proc, trace, log, sync=True, as_fast_as_possible=True,
+              inject={0: [rt.binding.encode_param_set("framework", "actuators_velocity")]})
+    out = stop(proc)
+    report("100 Hz SYNC, whole GaitPrint record", pb, time.perf_counter() - t0)
+    assert pb.ticks == trace.ticks >= 4_999 and not replay_port_faults(pb)
+    assert pb.stats.lost == 0 and pb.stats.expected == 2 * trace.ticks
+    assert [(a["result"]) for a in pb.acks] == [0] and "params: applied 1, refused 0" in out
+    res = replayed(rt, log)
+    assert res.ticks == trace.ticks and res.missing == 0
+    assert {1, 2, 3} <= set(res.gait_states)  # it walked: double and both single stances
+    assert max(max(c.values()) for c in pb.commands.values()) > 2.0
+
+
+def test_sync_recording_foot_sensors(rt100: Runtime, started: Any, tmp_path: Path) -> None:
+    trace = load_trace(rt100.spec, bundled_recording("gaitpdb_GaCo01_01.csv")).slice(0, 1500)
     proc = started(rt100)
     log = tmp_path / "sync.blf"
     t0 = time.perf_counter()
     pb = play(rt100, proc, trace, log, sync=True, as_fast_as_possible=True)
     out = stop(proc)
-    wall = time.perf_counter() - t0
-    assert pb.ticks == trace.ticks > 12_000
+    report("100 Hz SYNC, own drive frames, gaitpdb GaCo01", pb, time.perf_counter() - t0)
     assert pb.stats.lost == 0 and pb.stats.expected == 2 * trace.ticks
     assert f"ticks: {trace.ticks}" in out and "frames dropped: 0" in out
     res = replayed(rt100, log)
     assert res.ticks == trace.ticks and res.compared >= 2 * trace.ticks and res.missing == 0
-    assert {1, 2, 3} <= set(res.gait_states)  # it walked: double and both single stances
-    print(f"\n100 Hz SYNC, {trace.ticks} ticks in {wall:.1f} s ({pb.stats.sent + pb.stats.received} frames,"
-          f" {(pb.stats.sent + pb.stats.received) / pb.stats.elapsed_s:.0f} frames/s): lost {pb.stats.lost};"
-          f" {pb.stats.latency_summary()}")
+    assert {1, 2, 3} <= set(res.gait_states)
+
+
+def test_1khz_sync_equals_the_model(runtimes: dict[str, Runtime], started: Any, tmp_path: Path) -> None:
+    """The 1 kHz spec with AK drives in MIT mode: playback answers each command as the drive."""
+    rt = runtimes["ak1k"]
+    trace = synthetic(rt.spec, 2.0)
+    proc = started(rt)
+    log = tmp_path / "1k.blf"
+    t0 = time.perf_counter()
+    pb = play(rt, proc, trace, log, sync=True, as_fast_as_possible=True)
+    stop(proc)
+    report("1 kHz SYNC, synthetic walk", pb, time.perf_counter() - t0)
+    assert pb.stats.lost == 0 and pb.stats.expected == 2 * trace.ticks
+    res = replayed(rt, log)
+    assert res.ticks == trace.ticks and {1, 2, 3} <= set(res.gait_states)
+    print(f"overruns the runtime reported (zero torque from there): {res.port_faults or 'none'}")
+
+
+def test_1khz_timer_loses_nothing(runtimes: dict[str, Runtime], started: Any) -> None:
+    rt = runtimes["ak1k"]
+    trace = synthetic(rt.spec, 2.0)
+    proc = started(rt, "timer")
+    t0 = time.perf_counter()
+    pb = play(rt, proc, trace, None)
+    out = stop(proc)
+    report("1 kHz timer, synthetic walk", pb, time.perf_counter() - t0)
+    print("runtime: " + "; ".join(line for line in out.splitlines() if line.startswith(("deadline", "latency", "wake"))))
+    assert pb.stats.lost == 0 and pb.stats.expected > 0  # how many ticks ran is timing, not asserted
 
 
 def test_timer_mode_loses_nothing(rt100: Runtime, started: Any, tmp_path: Path) -> None:
@@ -127,9 +203,8 @@ def test_timer_mode_loses_nothing(rt100: Runtime, started: Any, tmp_path: Path) 
     pb = play(rt100, proc, trace, None)
     out = stop(proc)
     assert pb.stats.lost == 0 and pb.stats.expected >= 2 * 250
-    misses = next(line for line in out.splitlines() if line.startswith("deadline misses"))
-    print(f"\n100 Hz timer, {pb.ticks} ticks: lost {pb.stats.lost} of {pb.stats.expected}; {pb.lateness};"
-          f" {pb.stats.latency_summary()}; runtime {misses}")
+    report("100 Hz timer, gaitpdb GaCo02", pb, pb.stats.elapsed_s)
+    print("runtime: " + "; ".join(line for line in out.splitlines() if line.startswith(("deadline", "latency", "wake"))))
 
 
 # ---------------------------------------------------------------- faults injected over the bus
@@ -234,15 +309,23 @@ def test_client_disconnect_is_a_transport_fault(rt100: Runtime, started: Any) ->
     trace = synthetic(rt100.spec, 1.5)
     proc = started(rt100, "timer")
     watcher = open_bus("socketcand", f"127.0.0.1:{proc.port}")  # a second client sees what follows
-    try:
-        play(rt100, proc, trace, None)
-        seen: list[can.Message] = []
-        end = time.monotonic() + 0.5
-        while time.monotonic() < end:
+    seen: list[can.Message] = []
+    done = threading.Event()
+
+    def watch() -> None:  # read all the time: a client that stops reading is dropped as slow
+        while not done.is_set():
             m = watcher.recv(0.05)
             if m is not None:
                 seen.append(m)
+
+    th = threading.Thread(target=watch)
+    th.start()
+    try:
+        play(rt100, proc, trace, None)
+        time.sleep(0.5)
     finally:
+        done.set()
+        th.join(5)
         watcher.shutdown()
     out = stop(proc)
     b = rt100.binding

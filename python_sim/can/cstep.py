@@ -108,7 +108,7 @@ class CStep:
         self.ffi, self.lib = mod.ffi, mod.lib
         n = spec.name
         self._size = getattr(self.lib, f"{n}_host_size")()
-        self._block = self.ffi.new("uint8_t[]", int(self._size))
+        self.block = self.ffi.new("uint8_t[]", int(self._size))
         self._init = getattr(self.lib, f"{n}_host_init")
         self._set = getattr(self.lib, f"{n}_host_set_param")
         self._step = getattr(self.lib, f"{n}_host_step")
@@ -120,7 +120,7 @@ class CStep:
         self.violated = np.zeros(max((len(spec.invariants) + 31) // 32, 1), np.uint32)
         r = _real(spec)
         f = self.ffi.from_buffer
-        self._args = (self._block, f(f"{r}[]", self.values), f("uint32_t[]", self.ages),
+        self._args = (self.block, f(f"{r}[]", self.values), f("uint32_t[]", self.ages),
                       f(f"{r}[]", self.outputs, require_writable=True),
                       f("uint8_t[]", self.states, require_writable=True),
                       f("uint32_t[]", self.violated, require_writable=True))
@@ -128,11 +128,11 @@ class CStep:
 
     def reset(self) -> None:
         """Defaults for every parameter and every machine in its initial state."""
-        self._init(self._block)
+        self._init(self.block)
 
     def set_param(self, index: int, value: float) -> int:
         """The generated setter's result code (0 ok, -1 unknown, -2 out of range: unchanged)."""
-        return int(self._set(self._block, int(index), float(value)))
+        return int(self._set(self.block, int(index), float(value)))
 
     def step(self) -> None:
         """One tick from `self.values` / `self.ages` into `self.outputs` / `self.states`."""

@@ -4,6 +4,7 @@ ages in ms) and a parameter request as (spec index, value), answering with the s
 
 from __future__ import annotations
 
+import copy
 import types
 from typing import Any
 
@@ -34,6 +35,12 @@ class CStepper:
     def set_param(self, index: int, value: float) -> int:
         return self.c.set_param(index, value)
 
+    def snapshot(self) -> Any:
+        return bytes(self.c.ffi.buffer(self.c.block))
+
+    def restore(self, snap: Any) -> None:
+        self.c.ffi.memmove(self.c.block, snap, len(snap))
+
     def step(self, values: dict[str, Any], ages: dict[str, int]) -> tuple[dict[str, float], dict[str, int]]:
         c = self.c
         for j, (name, col, width) in enumerate(self._cols):
@@ -56,6 +63,12 @@ class ModelStepper:
         self.p = self.mod.Params()
         self.s = self.mod.State()
         self.real = np.float32 if spec.real == "float32" else np.float64
+
+    def snapshot(self) -> Any:
+        return copy.deepcopy((self.p, self.s))
+
+    def restore(self, snap: Any) -> None:
+        self.p, self.s = copy.deepcopy(snap)
 
     def set_param(self, index: int, value: float) -> int:
         if not 0 <= index < len(self.spec.params):

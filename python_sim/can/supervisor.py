@@ -14,7 +14,7 @@ the last tick. On shutdown: safe outputs and the SHUTDOWN bit.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any, Protocol
 
 from gaitspec import ir
@@ -28,6 +28,10 @@ class Stepper(Protocol):
     """A controller the supervisor drives: the compiled C or the Python model."""
 
     def set_param(self, index: int, value: float) -> int: ...
+
+    def snapshot(self) -> Any: ...
+
+    def restore(self, snap: Any) -> None: ...
 
     def step(self, values: dict[str, Any], ages: dict[str, int]) -> tuple[dict[str, float], dict[str, int]]: ...
 
@@ -135,6 +139,17 @@ class Supervisor:
         self.tick += 1
         self.last_states = states
         return TickResult(outputs, states, status, acks)
+
+    def checkpoint(self) -> tuple[Any, ...]:
+        """Everything a tick changes, to run it again (the replay does, when the runtime's port
+        detected a fault the log cannot show)."""
+        return (self.tick, self.latched, self.pending, self.seen, self.refused_since_tick, list(self.queue),
+                dict(self.last_states), replace(self.n), self.stepper.snapshot())
+
+    def restore(self, cp: tuple[Any, ...]) -> None:
+        (self.tick, self.latched, self.pending, self.seen, self.refused_since_tick, queue, states, n, snap) = cp
+        self.queue, self.last_states, self.n = list(queue), dict(states), replace(n)
+        self.stepper.restore(snap)
 
     def safe_outputs(self) -> dict[str, float]:
         return {o.name: o.safe for o in self.spec.outputs}
