@@ -149,3 +149,42 @@ class ModelPeer:
         for fid, data in self.b.encode_outputs(outs, CanStatus()):
             got.update(self.b.decode_commands(fid, data))
         return got
+
+
+def walk(k: int, enable: bool = True, emg: bool = True, rate_hz: float = 100.0) -> dict[str, Any]:
+    """A scripted walk: each foot loaded 60 % of a 1 s stride, half a stride apart."""
+    load = 400.0
+    stride = int(rate_hz)
+    left = (k % stride) < 0.6 * stride
+    right = ((k + stride // 2) % stride) < 0.6 * stride
+    v: dict[str, Any] = {
+        "fsr_l": [load if left else 0.0] * 8,
+        "fsr_r": [load if right else 0.0] * 8,
+        "hip_vel_l": 0.0,
+        "hip_vel_r": 0.0,
+        "enable": 1.0 if enable else 0.0,
+    }
+    if emg:
+        v["emg"] = 0.5
+    return v
+
+
+def gait_index(binding: CanBinding, name: str) -> int:
+    return next(s.index for s in binding.status_machine.states if s.name == name)
+
+
+def run_compared(s: RtSession, model: ModelPeer, values_of: Any, ticks: range, extra: Any = None) -> list[Any]:
+    """Step runtime and model over ticks; every command and gait state must be equal."""
+    rows = []
+    for k in ticks:
+        frames = s.b.encode_inputs(values_of(k), k)
+        if extra is not None:
+            frames += extra(k)
+        model.saw(frames, k)
+        t = s.tick(frames)
+        outs, states = model.step(k)
+        assert t.torques == model.commands(outs), f"tick {k}: runtime {t.torques}, model {model.commands(outs)}"
+        if k % s.status_ticks == 0:  # the status comes at its own cycle time
+            assert t.status is not None and t.status.gait_state == gait_index(s.b, states[s.b.status_machine.name]), k
+        rows.append((k, t, outs, states))
+    return rows

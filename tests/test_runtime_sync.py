@@ -12,7 +12,6 @@ import subprocess
 import time
 from collections.abc import Iterator
 from pathlib import Path
-from typing import Any
 
 import can
 import numpy as np
@@ -24,7 +23,7 @@ from gaitspec.frontend import load_spec
 from gaitspec.sim.native.rtlog import read_runtime_log
 
 from .runtime_procs import Proc
-from .runtime_session import FAULT, ModelPeer, RtSession, socketcand_bus
+from .runtime_session import FAULT, ModelPeer, RtSession, gait_index, run_compared, socketcand_bus, walk
 
 ROOT = Path(__file__).resolve().parents[1]
 SPEC = ROOT / "spec" / "carry_assist.yaml"
@@ -48,43 +47,6 @@ def session(rt_bin: Path, binding: CanBinding, tmp_path: Path) -> Iterator[RtSes
     s = RtSession(rt_bin, binding, log=tmp_path / "rt.log")
     yield s
     s.proc.kill()
-
-
-def walk(k: int, enable: bool = True, emg: bool = True) -> dict[str, Any]:
-    """A scripted walk at 100 Hz: each foot loaded 60 % of a 1 s stride, half a stride apart."""
-    load = 400.0
-    left = (k % 100) < 60
-    right = ((k + 50) % 100) < 60
-    v: dict[str, Any] = {
-        "fsr_l": [load if left else 0.0] * 8,
-        "fsr_r": [load if right else 0.0] * 8,
-        "hip_vel_l": 0.0,
-        "hip_vel_r": 0.0,
-        "enable": 1.0 if enable else 0.0,
-    }
-    if emg:
-        v["emg"] = 0.5
-    return v
-
-
-def gait_index(binding: CanBinding, name: str) -> int:
-    return next(s.index for s in binding.status_machine.states if s.name == name)
-
-
-def run_compared(s: RtSession, model: ModelPeer, values_of: Any, ticks: range, extra: Any = None) -> list[Any]:
-    """Step runtime and model over ticks; every command and gait state must be equal."""
-    rows = []
-    for k in ticks:
-        frames = s.b.encode_inputs(values_of(k), k)
-        if extra is not None:
-            frames += extra(k)
-        model.saw(frames, k)
-        t = s.tick(frames)
-        outs, states = model.step(k)
-        assert t.torques == model.commands(outs), f"tick {k}: runtime {t.torques}, model {model.commands(outs)}"
-        assert t.status is not None and t.status.gait_state == gait_index(s.b, states[s.b.status_machine.name]), k
-        rows.append((k, t, outs, states))
-    return rows
 
 
 def test_walk_commands_equal_the_model_with_status_heartbeat_and_disable(session: RtSession, binding: CanBinding) -> None:
@@ -272,12 +234,15 @@ def test_timer_mode_runs_and_reports_misses_and_latency(rt_bin: Path, binding: C
             time.sleep(0.01)
     finally:
         bus.shutdown()
+    p.p.wait(timeout=10)  # --duration ends it
     status, out, _ = p.stop()
     assert status == 0
     assert re.search(r"^deadline misses: \d+$", out, re.M)
     assert re.search(r"^latency us \(sensor frame read to commands sent\): p50 \d+ p99 \d+ max \d+", out, re.M)
     df = read_runtime_log(log)
     assert df.attrs["tick"] == "timer" and len(df) > 50
-    steps = np.diff(df["time_us"].to_numpy().astype(np.int64))
-    assert 9000 <= np.median(steps) <= 11000  # ticks on the 10 ms grid (timing itself is benched)
+    assert (np.diff(df["time_us"].to_numpy().astype(np.int64)) > 0).all()  # timing itself is benched
+    ticks = int(re.search(r"^ticks: (\d+)$", out, re.M).group(1))  # type: ignore[union-attr]
+    misses = int(re.search(r"^deadline misses: (\d+)$", out, re.M).group(1))  # type: ignore[union-attr]
+    assert abs(ticks + misses - 150) <= 3 and len(df) == ticks  # each period ran or was counted missed
     assert (df["latency_us"] != 4294967295).any()

@@ -6,7 +6,8 @@
  *          deadline is a deadline miss (counted, an OVERRUN fault) and the missed ticks are
  *          skipped, never run late in a burst;
  *   sync   a SYNC frame (its id from the DBC) starts each tick; frames are stamped with the
- *          tick they arrive before (k * period), so a run is deterministic.
+ *          tick they arrive before (k * period), so a run is deterministic; a SYNC read before
+ *          the previous tick's frames were sent is a deadline miss (an OVERRUN fault).
  * SIGTERM / SIGINT end the loop; the zero-torque commands go out before exit. */
 #include <errno.h>
 #include <sched.h>
@@ -224,6 +225,7 @@ static FILE *open_log(const char *path, const char *tick)
 typedef struct {
     int64_t t0;
     int64_t last_input_ns; /* newest sensor / enable frame since the last tick, -1: none */
+    int64_t last_sent_ns;  /* when the last tick's frames were sent */
     uint64_t deadline_misses;
     FILE *log;
     bool sync;
@@ -284,9 +286,7 @@ static void run_tick(loop_state *ls, uint32_t now_us, uint64_t time_us, int64_t 
         ls->last_input_ns = -1;
     }
     hist_add(&g_late, (wake_ns - due_ns) / NS_PER_US);
-    if (exec_ns > (int64_t)GS_PERIOD_US * NS_PER_US) {
-        gs_core_fault(&g_core, GS_FAULT_OVERRUN); /* the tick's work took longer than a tick */
-    }
+    ls->last_sent_ns = sent_ns;
     if (ls->log != NULL) {
         gs_core_log_record(&g_core, time_us, (int32_t)((wake_ns - due_ns) / NS_PER_US),
                            (uint32_t)(exec_ns / NS_PER_US), latency_us, rec);
@@ -311,6 +311,12 @@ static void drain(loop_state *ls)
             ls->last_input_ns = t_ns;
         } else if (kind == GS_CAN_RX_SYNC && ls->sync) {
             uint32_t k = g_core.tick;
+            if (k > 0u && t_ns < ls->last_sent_ns) {
+                /* this SYNC was already here before the last tick's frames had left: the
+                 * runtime is a tick behind the bus */
+                ls->deadline_misses++;
+                gs_core_fault(&g_core, GS_FAULT_OVERRUN);
+            }
             take_events();
             run_tick(ls, k * (uint32_t)GS_PERIOD_US, (uint64_t)k * GS_PERIOD_US, gs_monotonic_ns(), t_ns);
         }
