@@ -1,9 +1,11 @@
 """`gaitspec build`: output checked before any work, located errors for a bad binding (status
 2), the AK drive binding built and run (enter-motor-mode at start, exit after the zero-torque
-commands on SIGTERM), the Makefile it writes rebuilds the same binary."""
+commands on SIGTERM), the Makefile it writes rebuilds the same binary, and the portable core
+includes nothing beyond <stdint.h>-level headers and compiles for the Cortex-M4F."""
 
 from __future__ import annotations
 
+import re
 import shutil
 import subprocess
 from pathlib import Path
@@ -11,10 +13,12 @@ from pathlib import Path
 import can
 import pytest
 
+from gaitspec.backends.runtime_build import C_FLAGS
 from gaitspec.can import load_can_binding
 from gaitspec.can.ak_mit import ENTER, EXIT
 from gaitspec.cli import main as gaitspec_main
 from gaitspec.frontend import load_spec
+from gaitspec.sim.native.m4f import TARGET_FLAGS
 
 from .runtime_procs import Proc
 from .runtime_session import socketcand_bus
@@ -85,3 +89,23 @@ def test_the_written_makefile_rebuilds_the_binary(tmp_path: Path) -> None:
     assert res.returncode == 0, res.stderr
     res = subprocess.run([str(out / "gaitspec-rt"), "--help"], capture_output=True, text=True)
     assert res.returncode == 0 and "carry_assist" in res.stdout
+
+
+CORE_HEADERS = {"stdint.h", "stddef.h", "stdbool.h", "string.h"}
+
+
+def test_the_portable_core_includes_no_posix_and_builds_for_cortex_m4f(tmp_path: Path) -> None:
+    core = ROOT / "hw_runtime" / "core"
+    for src in sorted(core.glob("*.[ch]")):
+        system = set(re.findall(r'^#include <([^>]+)>', src.read_text(encoding="utf-8"), re.M))
+        assert system <= CORE_HEADERS, f"{src.name} includes {system - CORE_HEADERS}"
+    if shutil.which("arm-none-eabi-gcc") is None:
+        pytest.skip("arm-none-eabi-gcc is not installed (setup.sh installs gcc-arm-none-eabi); the include check ran")
+    out = tmp_path / "rt"
+    assert gaitspec_main(["build", str(SPEC), "-o", str(out)]) == 0
+    srcs = [*sorted((out / "generated").glob("*.c")), *sorted((out / "runtime" / "core").glob("*.c"))]
+    inc = [f"-I{out / d}" for d in ("generated", "runtime", "runtime/core")]
+    for src in srcs:  # the same sources the Linux binary links, for the firmware, freestanding
+        res = subprocess.run(["arm-none-eabi-gcc", *TARGET_FLAGS, *C_FLAGS, "-ffreestanding", *inc, "-c", str(src),
+                              "-o", str(tmp_path / (src.stem + ".o"))], capture_output=True, text=True)
+        assert res.returncode == 0, f"{src.name}: {res.stderr}"
