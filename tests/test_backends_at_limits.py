@@ -151,3 +151,16 @@ def test_a_spec_path_with_a_comment_end_stays_in_its_comment(tmp_path: Path) -> 
                          capture_output=True, text=True)
     assert res.returncode == 0 and not res.stderr, res.stderr
     compile(generate_python(spec, weird), "odd.py", "exec")
+
+
+def test_a_bool_input_compared_with_a_bool_is_normalised_first() -> None:
+    """`enable == b` on a byte of 2 must read 2 as true, as the Python model's bool(2) does."""
+    text = _NAMED.format(name="cmp").replace("x: {range: [0, 1], fresh_ms: 10}",
+                                             "x: {range: [0, 1], fresh_ms: 10}\n  e: {type: bool, fresh_ms: 10}")
+    text = text.replace("m: {initial: a, states: [a]}", """m:
+    initial: a
+    states: [a, b]
+    transitions:
+      - {from: a, to: b, when: "e == (x > 0.5)"}""")
+    source = generate_c(spec_from(text, "cmp.yaml"), "cmp.yaml")["cmp.c"]
+    assert "in->e != 0u == " in source or "(in->e != 0u) == " in source, source

@@ -125,6 +125,8 @@ class CExpr:
 
     def operand(self, e: ir.Expr, prec: int, op: str, left: bool) -> str:
         text, q = self.p(e)
+        if prec == EQ and isinstance(e, ir.InputElem) and e.input.kind is Ty.BOOL:
+            text, q = f"{text} != 0u", EQ  # a bool input is a byte where any nonzero value is true
         need = q < prec or (not left and q == prec)
         if op == "or" and q == AND:
             need = True  # gcc -Wparentheses
