@@ -136,9 +136,9 @@ class _Loader:
         node = self.root.get("dbc")
         if node is None:
             raise SpecError(self.root.loc, "a CAN binding names its DBC: 'dbc: FILE' (relative to the binding)")
-        name = self.text(node, "dbc") if isinstance(node, Scalar) else None
-        if name is None:
+        if not isinstance(node, Scalar) or not isinstance(node.value, str) or not node.value:
             raise SpecError(node.loc, "dbc must be a file name")
+        name = node.value
         path = Path(self.file).parent / name
         if not path.is_file():
             raise SpecError(node.loc, f"no DBC file '{name}' next to the binding")
