@@ -18,8 +18,8 @@ from gaitspec.cli import main as gaitspec_main
 from gaitspec.frontend import load_spec
 from gaitspec.sim.native.rtlog import read_runtime_log
 
+from .runtime_peer import ModelPeer, RtPeer, run_compared, socketcand_bus, walk
 from .runtime_procs import Proc
-from .runtime_session import ModelPeer, RtSession, run_compared, socketcand_bus, walk
 
 SPECS = Path(__file__).resolve().parent / "specs"
 SPEC = SPECS / "carry_assist_1khz.yaml"
@@ -39,20 +39,20 @@ def binding() -> CanBinding:
 
 
 @pytest.fixture()
-def session(rt_bin: Path, binding: CanBinding, tmp_path: Path) -> Iterator[RtSession]:
-    s = RtSession(rt_bin, binding, log=tmp_path / "rt.log")
+def rt(rt_bin: Path, binding: CanBinding, tmp_path: Path) -> Iterator[RtPeer]:
+    s = RtPeer(rt_bin, binding, log=tmp_path / "rt.log")
     yield s
     s.proc.kill()
 
 
-def test_sync_1khz_commands_equal_the_model(session: RtSession, binding: CanBinding, tmp_path: Path) -> None:
+def test_sync_1khz_commands_equal_the_model(rt: RtPeer, binding: CanBinding, tmp_path: Path) -> None:
     spec = load_spec(SPEC)
     model = ModelPeer(spec, binding)
     n = 1500
-    rows = run_compared(session, model, lambda k: walk(k, enable=k < 1200, rate_hz=1000.0), range(n))
+    rows = run_compared(rt, model, lambda k: walk(k, enable=k < 1200, rate_hz=1000.0), range(n))
     torque = [max(t.torques.values()) for _, t, _, _ in rows]
     assert max(torque) > 1.0 and torque[-1] < 0.01  # assisted, then disabled and ramped down
-    status, out, _ = session.close()
+    status, out, _ = rt.close()
     assert status == 0 and re.search(r"^frames dropped: 0$", out, re.M)
     df = read_runtime_log(tmp_path / "rt.log")
     assert df.attrs["period_us"] == 1000 and list(df["time_us"]) == [k * 1000 for k in range(n)]

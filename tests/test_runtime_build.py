@@ -20,8 +20,8 @@ from gaitspec.cli import main as gaitspec_main
 from gaitspec.frontend import load_spec
 from gaitspec.sim.native.m4f import TARGET_FLAGS
 
+from .runtime_peer import socketcand_bus
 from .runtime_procs import Proc
-from .runtime_session import socketcand_bus
 
 ROOT = Path(__file__).resolve().parents[1]
 SPEC = ROOT / "spec" / "carry_assist.yaml"

@@ -1,7 +1,7 @@
 """A python-can peer that drives gaitspec-rt in SYNC mode tick by tick, and the reference model
 fed the very values the runtime decodes, for the runtime tests.
 
-`RtSession.tick(frames)` sends the frames, then the SYNC, and collects what the runtime sends
+`RtPeer.tick(frames)` sends the frames, then the SYNC, and collects what the runtime sends
 for that tick (parameter acks, commands, status, heartbeat when due). `ModelPeer` keeps the
 latest value and arrival tick of each input as the SYNC timing rule stamps them, and steps the
 Python model with the same ages."""
@@ -37,7 +37,7 @@ def socketcand_bus(port: int) -> can.BusABC:
     return can.Bus(interface="socketcand", host="127.0.0.1", port=port, channel="can0")
 
 
-class RtSession:
+class RtPeer:
     def __init__(self, binary: Path, binding: CanBinding, log: Path | None = None, extra: list[str] | None = None) -> None:
         argv = [str(binary), "--tick", "sync", "--listen", "127.0.0.1:0", *(extra or [])]
         if log is not None:
@@ -173,7 +173,7 @@ def gait_index(binding: CanBinding, name: str) -> int:
     return next(s.index for s in binding.status_machine.states if s.name == name)
 
 
-def run_compared(s: RtSession, model: ModelPeer, values_of: Any, ticks: range, extra: Any = None) -> list[Any]:
+def run_compared(s: RtPeer, model: ModelPeer, values_of: Any, ticks: range, extra: Any = None) -> list[Any]:
     """Step runtime and model over ticks; every command and gait state must be equal."""
     rows = []
     for k in ticks:
