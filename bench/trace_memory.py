@@ -9,7 +9,8 @@ operating system (getrusage of the waited-for child). Cases:
 - a one-hour log at 1 kHz (3.6 M rows) read by the default 100 Hz spec (and, with
   `--hour-at-1khz`, by the spec set to 1 kHz: 3.6 M ticks).
 
-Target: under 2 GB for 10 M rows. Wall times on a shared machine are indications only.
+Target: under 2 GB for 10 M rows. CPU time is the child's own (user + system); wall times on a
+shared machine are indications only.
 
     python bench/trace_memory.py [--rows N] [--c] [--no-hour] [--hour-at-1khz]
 """
@@ -33,7 +34,7 @@ BINDING = ROOT / "spec" / "bindings" / "physionet_gaitpdb.yaml"
 TARGET_MB = 2048.0
 # Measure the child alone: a fresh interpreter waits for the command and reports its peak.
 _PEAK = ("import resource, subprocess, sys; rc = subprocess.run(sys.argv[1:], stdout=subprocess.DEVNULL).returncode; "
-         "print(resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss, rc)")
+         "u = resource.getrusage(resource.RUSAGE_CHILDREN); print(u.ru_maxrss, rc, u.ru_utime + u.ru_stime)")
 
 
 @dataclass(frozen=True)
@@ -43,6 +44,7 @@ class Row:
     file_mb: float
     ticks: int
     peak_mb: float
+    cpu_s: float
     wall_s: float
 
 
@@ -67,7 +69,7 @@ def measure(case: str, spec: Path, trace: Path, rows: int, ticks: int, backend: 
     wall = time.perf_counter() - t0
     if out[1] != "0":
         raise SystemExit(f"{case}: simulate exited with status {out[1]}")
-    return Row(case, rows, trace.stat().st_size / 2**20, ticks, int(out[0]) / 1024, wall)
+    return Row(case, rows, trace.stat().st_size / 2**20, ticks, int(out[0]) / 1024, float(out[2]), wall)
 
 
 def main() -> int:
@@ -100,10 +102,10 @@ def main() -> int:
                                    encoding="utf-8")
                 results.append(measure("1 h at 1 kHz, 1 kHz spec, python", spec_1k, hour, 3_600_000, 3_600_000,
                                        "python", "--binding", str(binding)))
-    print("| case | rows | file MB | ticks | peak RSS MB | wall s |")
-    print("|---|---:|---:|---:|---:|---:|")
+    print("| case | rows | file MB | ticks | peak RSS MB | CPU s | wall s |")
+    print("|---|---:|---:|---:|---:|---:|---:|")
     for r in results:
-        print(f"| {r.case} | {r.rows} | {r.file_mb:.0f} | {r.ticks} | {r.peak_mb:.0f} | {r.wall_s:.0f} |")
+        print(f"| {r.case} | {r.rows} | {r.file_mb:.0f} | {r.ticks} | {r.peak_mb:.0f} | {r.cpu_s:.0f} | {r.wall_s:.0f} |")
     worst = max(r.peak_mb for r in results)
     print(f"\npeak {worst:.0f} MB, target under {TARGET_MB:.0f} MB: {'met' if worst < TARGET_MB else 'MISSED'}")
     return 0 if worst < TARGET_MB else 1
