@@ -6,9 +6,10 @@ frame. It answers as the two drives: an AK drive replies to each MIT command wit
 hip velocity (and position 0), the reply of the tick the command leads into; drives of the own
 protocol send their state frame as a sensor. Every frame on the bus goes to the recorder.
 
-Loss: after each tick the controller owes one torque command per drive. In SYNC mode a
-command belongs to the SYNC before it; in timer mode to the controller tick its status frame
-names. Commands owed and never seen are lost.
+Loss: after each tick the controller owes one torque command per drive. In SYNC mode the
+runtime answers the SYNCs in order, so the j-th command of a drive is tick j's; in timer mode a
+command belongs to the controller tick its status frame names. Commands owed and never seen
+are lost.
 """
 
 from __future__ import annotations
@@ -70,8 +71,10 @@ class Playback:
         self.ak = {int(d.motor_id): d for d in binding.drives if d.protocol == "ak_mit"}
         self.ak_reply_ids = {int(d.reply.frame_id) for d in binding.drives if d.protocol == "ak_mit" and d.reply is not None}
         self.tick = -1  # the tick whose sensor frames went out last
-        self.sync_tick = -1  # SYNC mode: the tick the last SYNC started
+        self.syncs = 0  # SYNC mode: SYNC frames sent
         self.commands: dict[int, dict[str, float]] = {}
+        self._cmd_count: dict[str, int] = {d.name: 0 for d in binding.drives}  # commands per drive so far
+        self._sent_ns: list[int] = []  # SYNC mode: when each tick's sensor frames went out
         self.statuses: list[dict[str, Any]] = []
         self.acks: list[dict[str, Any]] = []
         self._status_marks: list[tuple[int, int]] = []  # (status tick counter, commands seen before it)
@@ -118,7 +121,8 @@ class Playback:
         self._latency_open = True
         if self.opt.sync:
             self._send(*self.binding.encode_sync())
-            self.sync_tick = k
+            self.syncs += 1
+            self._sent_ns.append(self._sensor_sent_ns)
             self.commands.setdefault(k, {})
 
     # ------------------------------------------------------------ receiving
@@ -145,12 +149,20 @@ class Playback:
             self.acks.append({"index": decoded.param_index, "result": decoded.param_result, "value": decoded.param_value})
 
     def _on_command(self, drive: Any, torques: dict[str, float], now_ns: int) -> None:
-        if self._latency_open:
+        self._commands_seen += 1
+        if self.opt.sync:
+            # The runtime answers the SYNCs in order with one command per drive: the j-th
+            # command of a drive is tick j's, however late it comes (later ones: the safe state).
+            k = self._cmd_count[drive.name]
+            self._cmd_count[drive.name] = k + 1
+            if k < self.syncs:
+                got = self.commands.setdefault(k, {})
+                if not got:
+                    self.stats.latency_ns.append(now_ns - self._sent_ns[k])
+                got.update(torques)
+        elif self._latency_open:
             self.stats.latency_ns.append(now_ns - self._sensor_sent_ns)
             self._latency_open = False
-        self._commands_seen += 1
-        if self.opt.sync and self.sync_tick >= 0:
-            self.commands.setdefault(self.sync_tick, {}).update(torques)
         if drive.protocol == "ak_mit":
             self._ak_reply(drive, self.tick + 1)
 

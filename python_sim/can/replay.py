@@ -3,14 +3,15 @@
 The inputs are decoded from the log with the SYNC timing rule: a frame logged after SYNC k-1
 and before SYNC k is stamped k * period, and SYNC k runs tick k at that time. Parameter
 requests, wrong-DLC frames and the supervisor's rules are applied as the runtime applies them
-(`Supervisor` around the model). The first command of each drive after SYNC k is tick k's: it
-must equal, after the DBC's quantisation, what the model commands; any later command of that
-drive before the next SYNC is the safe state and must be the zero-torque code.
+(`Supervisor` around the model). The runtime answers the SYNCs in order with one command per
+drive, so the j-th command of a drive in the log is tick j's, however late it came: it must
+equal, after the DBC's quantisation, what the model commands. Commands beyond the number of
+SYNCs are the safe state and must be the zero-torque code.
 
 Two faults of the runtime's port cannot be seen in a log: a tick that overran and a transport
-that dropped. When tick k's commands are zero torque where the model commands torque, tick k
-is run again with such a fault latched (as the supervisor latches it), and the next status
-frame must carry the OVERRUN or TRANSPORT bit; otherwise that is a difference.
+that dropped. When tick k's commands are zero torque where the model commands torque, ticks k..
+are run again with such a fault latched before tick k (as the supervisor latches it), and the
+next status frame must carry the OVERRUN or TRANSPORT bit; otherwise that is a difference.
 """
 
 from __future__ import annotations
@@ -78,30 +79,84 @@ class _Quantiser:
         return got
 
 
+@dataclass
+class _Tick:
+    checkpoint: tuple[Any, ...]  # the supervisor before the tick's step
+    values: dict[str, Any]
+    ages: dict[str, int]
+    expected: dict[str, float] = field(default_factory=dict)
+    state: int = 0
+
+
+class _Replayer:
+    def __init__(self, spec: ir.Spec, binding: Any) -> None:
+        self.binding = binding
+        self.sup = Supervisor(spec, ModelStepper(spec), fault_bits(), binding.status_machine.name)
+        self.port_bits = self.sup.bits.overrun | self.sup.bits.transport
+        self.table = InputTable(spec)
+        self.period_us = round(1e6 / spec.rate_hz)
+        self.quantised = _Quantiser(binding)
+        self.safe = self.quantised({o.name: o.safe for o in spec.outputs})
+        self.ticks: list[_Tick] = []
+        self.count: dict[str, int] = {d.name: 0 for d in binding.drives}  # commands seen per drive
+        self.res = ReplayResult()
+        self.unconfirmed: int | None = None
+
+    def _step(self, t: _Tick) -> None:
+        r = self.sup.step(t.values, t.ages)
+        t.expected, t.state = self.quantised(r.outputs), r.status[0]
+
+    def sync(self) -> None:
+        k = self.sup.tick
+        t = _Tick(self.sup.checkpoint(), self.table.snapshot(), self.table.ages_ms(k * self.period_us))
+        self._step(t)
+        self.ticks.append(t)
+
+    def rerun_with_port_fault(self, k: int) -> None:
+        """Ticks k.. again, with an overrun latched before tick k (what the port reported)."""
+        self.sup.restore(self.ticks[k].checkpoint)
+        self.sup.raise_fault(self.sup.bits.overrun)
+        for i in range(k, len(self.ticks)):
+            if i > k:  # what arrived between the ticks: parameter requests, faults
+                cp = self.ticks[i].checkpoint
+                self.sup.queue = list(cp[5])
+                self.sup.pending |= cp[2]
+                self.sup.refused_since_tick = self.sup.refused_since_tick or cp[4]
+            self._step(self.ticks[i])
+        self.res.port_faults.append(k)
+        self.unconfirmed = k
+
+    def command(self, n: int, drive: str, torque: float) -> None:
+        k = self.count[drive]
+        self.count[drive] = k + 1
+        if not self.ticks:
+            self.res.before_sync += 1
+            return
+        if k >= len(self.ticks):  # beyond the SYNCs: the safe state
+            want = self.safe[drive]
+        else:
+            want = self.ticks[k].expected[drive]
+            if torque != want and torque == self.safe[drive] and not self.sup.latched & self.port_bits:
+                self.rerun_with_port_fault(k)
+                want = self.ticks[k].expected[drive]
+        self.res.compared += 1
+        if torque != want:
+            self.res.differences.append(Difference(n, min(k, len(self.ticks) - 1), drive, torque, want))
+
+    def status(self, n: int, fault_bits: int) -> None:
+        if self.unconfirmed is not None:
+            if not fault_bits & self.port_bits:
+                self.res.differences.append(Difference(n, self.unconfirmed, "status", float(fault_bits), 0.0))
+            self.unconfirmed = None
+
+
 def replay_log(spec: ir.Spec, binding: Any, frames: list[can.Message]) -> ReplayResult:
-    sup = Supervisor(spec, ModelStepper(spec), fault_bits(), binding.status_machine.name)
-    port_bits = sup.bits.overrun | sup.bits.transport
-    table = InputTable(spec)
-    period_us = round(1e6 / spec.rate_hz)
-    quantised = _Quantiser(binding)
-    safe = quantised({o.name: o.safe for o in spec.outputs})
+    rp = _Replayer(spec, binding)
     cmd_ids = {int(d.command.frame_id) for d in binding.drives}
     status_id = int(binding.status.message.frame_id)
     # the controller's other frames (heartbeat, acks) carry nothing the replay needs
     skip = {int(m.frame_id) for m in binding.own_messages()} - cmd_ids - {status_id}
-    res = ReplayResult()
-    expected: dict[str, float] = {}
-    seen: set[str] = set()
-    tick = -1
-    checkpoint: tuple[Any, ...] = ()
-    unconfirmed: int | None = None  # tick at which a port fault was taken to latch, not yet in a status
-
-    def run_tick() -> None:
-        nonlocal expected
-        r = sup.step(table.snapshot(), table.ages_ms(tick * period_us))
-        expected = quantised(r.outputs)
-        res.gait_states[-1:] = [r.status[0]]
-
+    sup = rp.sup
     for n, msg in enumerate(frames):
         if msg.is_error_frame or msg.is_remote_frame:
             continue
@@ -110,46 +165,22 @@ def replay_log(spec: ir.Spec, binding: Any, frames: list[can.Message]) -> Replay
             continue
         d = binding.decode_frame(fid, bytes(msg.data))
         if d.kind in (codec.INPUT, codec.ENABLE):
-            table.store(d.inputs, sup.tick * period_us)
+            rp.table.store(d.inputs, sup.tick * rp.period_us)
         elif d.kind == codec.PARAM and d.param_index is not None and d.param_value is not None:
             sup.param_request(d.param_index, d.param_value)
         elif d.kind == codec.BAD_LEN:
             sup.raise_fault(sup.bits.bad_frame)
         elif d.kind == codec.SYNC:
-            if tick >= 0:
-                res.missing += len([dr for dr in binding.drives if dr.name not in seen])
-            tick = sup.tick
-            checkpoint = sup.checkpoint()
-            res.gait_states.append(0)
-            run_tick()
-            seen = set()
-            res.ticks += 1
-        elif d.kind == codec.STATUS and d.status is not None and tick >= 0:
-            if unconfirmed is not None:
-                if not d.status.fault_bits & port_bits:
-                    res.differences.append(Difference(n, tick, "status", float(d.status.fault_bits), float(port_bits)))
-                unconfirmed = None
+            rp.sync()
+        elif d.kind == codec.STATUS and d.status is not None:
+            rp.status(n, d.status.fault_bits)
         elif d.kind == codec.COMMAND:
             for drive, torque in d.torques.items():
-                if tick < 0:
-                    res.before_sync += 1
-                    continue
-                want = safe[drive] if drive in seen else expected[drive]
-                if torque != want and torque == safe[drive] and not seen and not sup.latched & port_bits:
-                    # The port saw an overrun or a lost transport (timing, not in the log): the
-                    # tick again with that fault latched; a status frame must confirm it.
-                    sup.restore(checkpoint)
-                    sup.raise_fault(sup.bits.overrun)
-                    run_tick()
-                    res.port_faults.append(tick)
-                    unconfirmed = tick
-                    want = expected[drive]
-                seen.add(drive)
-                res.compared += 1
-                if torque != want:
-                    res.differences.append(Difference(n, tick, drive, torque, want))
-    if tick >= 0:
-        res.missing += len([dr for dr in binding.drives if dr.name not in seen])
+                rp.command(n, drive, torque)
+    res = rp.res
+    res.ticks = len(rp.ticks)
+    res.gait_states = [t.state for t in rp.ticks]
+    res.missing = sum(max(0, res.ticks - c) for c in rp.count.values())
     return res
 
 
