@@ -128,11 +128,14 @@ def slot_names(spec: ir.Spec) -> tuple[list[str], list[str]]:
 
     `prev(hv_r)` is `prev_hv_r`, `prev(prev(hv_l))` is `prev2_hv_l`, a signal that is a low-pass
     filter names its slot (`lp_hv_l`); anything else is named after the signal it sits in.
-    Every name is unique (a clash takes the slot number as a suffix).
+    Every name is unique, also against the machines and ramps kept beside them (a clash takes
+    the slot number as a suffix).
     """
     prev: dict[int, str] = {}
     lp: dict[int, str] = {}
-    used: set[str] = set()
+    # the other fields of a backend's state: machines, their tick counters, ramps
+    used: set[str] = {m.name for m in spec.machines} | {f"{m.name}__ticks" for m in spec.machines}
+    used |= {f"ramp_{o.name}" for o in spec.outputs}
 
     def unique(name: str, slot: int) -> str:
         if name in used:

@@ -584,6 +584,7 @@ void carry_assist_step(carry_assist_state *s, const carry_assist_params *p, cons
     }
     /* machine gait, spec/carry_assist.yaml:96 */
     uint8_t st__gait = s->gait;
+    /* first in every state but fault: tested once, before the states' own transitions */
     if (st__gait != CARRY_ASSIST_GAIT_FAULT && !gs_sig_sensors_ok(in, sig__av)) {
         /* -> fault, spec/carry_assist.yaml:107: not sensors_ok */
         st__gait = CARRY_ASSIST_GAIT_FAULT;

@@ -169,10 +169,12 @@ STRICT = ["-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-Wconversion"
 
 @pytest.mark.parametrize("real", ["float32", "float64"])
 def test_random_specs_compile_without_warnings(tmp_path: Path, real: str) -> None:
-    """Warning-free output is a property of the generator, not of the default spec alone."""
+    """Warning-free output within 120 columns is a property of the generator, not of the default spec alone."""
     compilers = [c for c in ("gcc", "clang") if shutil.which(c)]
     for spec, _ in _draw_pool(real, POOL_SIZE)[:12]:
-        write_c(spec, tmp_path)
+        for path in write_c(spec, tmp_path):
+            long = [line for line in path.read_text().splitlines() if len(line) > 120]
+            assert not long, f"{path.name}: {long[:2]}"
         for cc in compilers:
             for monitor in ("0", "1"):
                 res = subprocess.run([cc, *STRICT, f"-D{spec.name.upper()}_CHECK_INVARIANTS={monitor}", "-c",

@@ -115,21 +115,11 @@ class Names:
                 if f in fields:
                     raise SpecError(i.loc, f"input field {f} is both {fields[f]} and input {i.name}'s")
                 fields[f] = f"input {i.name}'s"
-        state_fields: dict[str, str] = {"started__": "the first-tick flag"}
-        slots = [(name, "a prev() slot") for name in self.prev] + [(name, "a lowpass() slot") for name in self.lp]
-        for m in spec.machines:
-            for f, what in ((m.name, f"machine {m.name}"), (f"{m.name}__ticks", f"machine {m.name}'s tick counter")):
-                state_fields[f] = what
-        for o in spec.ramped():
-            if self.ramp_field(o) in state_fields:
-                raise SpecError(o.loc, f"the ramp of output {o.name} and {state_fields[self.ramp_field(o)]} "
-                                f"both become the state field {self.ramp_field(o)}: rename one")
-            state_fields[self.ramp_field(o)] = f"the ramp of output {o.name}"
-        for name, what in slots:  # slot names yield to the spec's own names
-            if name in state_fields:
-                raise SpecError(None, f"{what} and {state_fields[name]} both become the state field {name}: "
-                                "rename one")
-            state_fields[name] = what
+        for o in spec.ramped():  # `ramp_a_b` of output a_b, or a machine named so
+            clash = next((m for m in spec.machines if m.name == self.ramp_field(o)), None)
+            if clash is not None:
+                raise SpecError(o.loc, f"the ramp of output {o.name} and machine {clash.name} both become the state "
+                                f"field {clash.name}: rename one")
         named: list[tuple[str, Loc]] = [(e.name, e.loc) for e in spec.inputs] + [(e.name, e.loc) for e in spec.params]
         named += [(e.name, e.loc) for e in spec.machines] + [(e.name, e.loc) for e in spec.outputs]
         for name, loc in named:

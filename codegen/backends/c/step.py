@@ -247,6 +247,8 @@ class Step:
             others = [st.index for st in m.states if st.index not in sources]
             where = " && ".join(f"st__{m.name} != {names.state_const(m, k)}" for k in others)
             cond = self.ex.at(t0.guard, AND) if where else self.ex(t0.guard)
+            but = f" but {', '.join(m.states[k].name for k in others)}" if others else ""
+            w(f"/* first in every state{but}: tested once, before the states' own transitions */")
             w(f"if ({where + ' && ' if where else ''}{cond}) {{")
             self._take(out, m, t0, clock)
             w("} else {")
