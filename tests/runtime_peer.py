@@ -17,6 +17,7 @@ import can
 
 from gaitspec import ir
 from gaitspec.can import CanBinding, CanStatus
+from gaitspec.cli import main as gaitspec_main
 from gaitspec.sim.traces.runner import load_model
 
 from .runtime_procs import Proc
@@ -31,6 +32,12 @@ class TickFrames:
     status: CanStatus | None = None
     heartbeat: int | None = None  # the heartbeat's state, when one came
     acks: list[tuple[int, int, float]] = field(default_factory=list)
+
+
+def build_rt(out: Path, spec: Path, binding: Path) -> Path:
+    """`gaitspec build` into out; the binary."""
+    assert gaitspec_main(["build", str(spec), "--can", str(binding), "-o", str(out)]) == 0
+    return out / "gaitspec-rt"
 
 
 def socketcand_bus(port: int) -> can.BusABC:

@@ -14,11 +14,10 @@ import numpy as np
 import pytest
 
 from gaitspec.can import CanBinding, load_can_binding
-from gaitspec.cli import main as gaitspec_main
 from gaitspec.frontend import load_spec
 from gaitspec.sim.native.rtlog import read_runtime_log
 
-from .runtime_peer import ModelPeer, RtPeer, run_compared, socketcand_bus, walk
+from .runtime_peer import ModelPeer, RtPeer, build_rt, run_compared, socketcand_bus, walk
 from .runtime_procs import Proc
 
 SPECS = Path(__file__).resolve().parent / "specs"
@@ -28,9 +27,7 @@ BINDING = SPECS / "can_carry_assist_1khz.yaml"
 
 @pytest.fixture(scope="module")
 def rt_bin(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    out = tmp_path_factory.mktemp("rt1k")
-    assert gaitspec_main(["build", str(SPEC), "--can", str(BINDING), "-o", str(out)]) == 0
-    return out / "gaitspec-rt"
+    return build_rt(tmp_path_factory.mktemp("rt1k"), SPEC, BINDING)
 
 
 @pytest.fixture(scope="module")

@@ -18,11 +18,10 @@ import numpy as np
 import pytest
 
 from gaitspec.can import CanBinding, load_can_binding
-from gaitspec.cli import main as gaitspec_main
 from gaitspec.frontend import load_spec
 from gaitspec.sim.native.rtlog import read_runtime_log
 
-from .runtime_peer import FAULT, ModelPeer, RtPeer, gait_index, run_compared, socketcand_bus, walk
+from .runtime_peer import FAULT, ModelPeer, RtPeer, build_rt, gait_index, run_compared, socketcand_bus, walk
 from .runtime_procs import Proc
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -32,9 +31,7 @@ BINDING = ROOT / "spec" / "bindings" / "can_carry_assist.yaml"
 
 @pytest.fixture(scope="module")
 def rt_bin(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    out = tmp_path_factory.mktemp("rt")
-    assert gaitspec_main(["build", str(SPEC), "--can", str(BINDING), "-o", str(out)]) == 0
-    return out / "gaitspec-rt"
+    return build_rt(tmp_path_factory.mktemp("rt"), SPEC, BINDING)
 
 
 @pytest.fixture(scope="module")

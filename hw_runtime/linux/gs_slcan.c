@@ -19,21 +19,6 @@ static void reply(gs_transport *t, gs_conn *c, const char *text)
     }
 }
 
-static bool hex_field(const char *s, size_t n, uint32_t *v)
-{
-    size_t i;
-    uint32_t x = 0;
-    for (i = 0; i < n; i++) {
-        int d = gs_hex_value(s[i]);
-        if (d < 0) {
-            return false;
-        }
-        x = (x << 4) | (uint32_t)d;
-    }
-    *v = x;
-    return true;
-}
-
 static int parse_frame(gs_transport *t, const char *s, size_t n)
 {
     gs_frame f;
@@ -44,7 +29,7 @@ static int parse_frame(gs_transport *t, const char *s, size_t n)
     uint32_t code;
     size_t i;
     memset(&f, 0, sizeof f);
-    if (n < 2 + idn || !hex_field(s + 1, idn, &id) || !hex_field(s + 1 + idn, 1, &code)) {
+    if (n < 2 + idn || !gs_hex_field(s + 1, idn, &id) || !gs_hex_field(s + 1 + idn, 1, &code)) {
         return -1;
     }
     if (!fd && code > 8u) {
@@ -58,7 +43,7 @@ static int parse_frame(gs_transport *t, const char *s, size_t n)
     }
     for (i = 0; i < f.len; i++) {
         uint32_t b;
-        if (!hex_field(s + 2 + idn + 2 * i, 2, &b)) {
+        if (!gs_hex_field(s + 2 + idn + 2 * i, 2, &b)) {
             return -1;
         }
         f.data[i] = (uint8_t)b;

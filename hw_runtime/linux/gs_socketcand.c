@@ -29,24 +29,11 @@ void gs_socketcand_greet(gs_transport *t, gs_conn *c)
     reply(t, c, "< hi >");
 }
 
-/* Parse 1..8 hex digits into *v. */
+/* Parse 1..maxdigits hex digits (the whole token) into *v. */
 static bool parse_hex(const char *s, size_t maxdigits, uint32_t *v)
 {
-    size_t i;
-    uint32_t x = 0;
     size_t n = strlen(s);
-    if (n == 0 || n > maxdigits) {
-        return false;
-    }
-    for (i = 0; i < n; i++) {
-        int d = gs_hex_value(s[i]);
-        if (d < 0) {
-            return false;
-        }
-        x = (x << 4) | (uint32_t)d;
-    }
-    *v = x;
-    return true;
+    return n <= maxdigits && gs_hex_field(s, n, v);
 }
 
 static int parse_send(gs_transport *t, gs_conn *c, char **tok, size_t ntok)

@@ -51,6 +51,24 @@ int gs_hex_value(char c)
     return -1;
 }
 
+bool gs_hex_field(const char *s, size_t n, uint32_t *v)
+{
+    size_t i;
+    uint32_t x = 0;
+    if (n == 0 || n > 8) {
+        return false;
+    }
+    for (i = 0; i < n; i++) {
+        int d = gs_hex_value(s[i]);
+        if (d < 0) {
+            return false;
+        }
+        x = (x << 4) | (uint32_t)d;
+    }
+    *v = x;
+    return true;
+}
+
 /* Classic CAN: 0..8 bytes; CAN FD: the DLC steps 0..8, 12, 16, 20, 24, 32, 48, 64. */
 bool gs_frame_len_valid(const gs_frame *f)
 {

@@ -123,6 +123,7 @@ bool gs_tr_queue(gs_transport *t, gs_conn *c, const char *text, size_t n);
 void gs_tr_drop_conn(gs_transport *t, gs_conn *c);
 bool gs_frame_len_valid(const gs_frame *f);
 int gs_hex_value(char c);
+bool gs_hex_field(const char *s, size_t n, uint32_t *v); /* n (1..8) hex digits */
 
 /* Backends. */
 int gs_socketcand_line(gs_transport *t, gs_conn *c, const char *msg, size_t n);
