@@ -243,3 +243,23 @@ def test_timer_mode_runs_and_reports_misses_and_latency(rt_bin: Path, binding: C
     misses = int(re.search(r"^deadline misses: (\d+)$", out, re.M).group(1))  # type: ignore[union-attr]
     assert abs(ticks + misses - 150) <= 3 and len(df) == ticks  # each period ran or was counted missed
     assert (df["latency_us"] != 4294967295).any()
+
+
+def test_a_malformed_protocol_line_is_a_bad_frame_fault(rt: RtPeer, binding: CanBinding) -> None:
+    _walk_until_torque(rt, binding)
+    raw = socket.create_connection(("127.0.0.1", rt.proc.port))
+    raw.settimeout(2.0)
+    assert raw.recv(256) == b"< hi >"
+    raw.sendall(b"< open can0 >")
+    assert raw.recv(256) == b"< ok >"
+    raw.sendall(b"< rawmode >")
+    assert raw.recv(256) == b"< ok >"
+    raw.sendall(b"< send 210 2 1 >")  # two bytes announced, one given
+    time.sleep(0.2)
+    k = rt.k
+    t = rt.tick(binding.encode_inputs(walk(k), k))
+    assert t.status is not None and t.status.fault_bits & FAULT["BAD_FRAME"]
+    assert t.torques == {"left": 0.0, "right": 0.0}
+    raw.close()
+    status, out, _ = rt.close()
+    assert status == 0 and re.search(r"^frames malformed: 1 ", out, re.M)
