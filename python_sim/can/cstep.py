@@ -3,16 +3,12 @@
 The spec's generated C is compiled with a small host driver that keeps parameters and state in
 one opaque block the caller owns (`<name>_host_*`): init, set a parameter through the generated
 setter (its result code returned), step one tick from flat value / age rows laid out as
-`cbridge.trace_arrays` lays out a trace row. The build uses the C bridge's compiler, flags and
-on-disk cache.
+`cbridge.trace_arrays` lays out a trace row. The build is the C bridge's (`compile_extension`:
+its compiler, flags and on-disk cache).
 """
 
 from __future__ import annotations
 
-import os
-import shutil
-import sysconfig
-import tempfile
 from pathlib import Path
 from typing import Any
 
@@ -21,8 +17,6 @@ import numpy as np
 from gaitspec import ir
 from gaitspec.backends.c_model import generate_c
 from gaitspec.sim.native import cbridge
-
-_LOADED: dict[str, Any] = {}
 
 
 def _real(spec: ir.Spec) -> str:
@@ -74,29 +68,7 @@ def host_driver_source(spec: ir.Spec) -> str:
 def _build(spec: ir.Spec) -> Any:
     files = dict(generate_c(spec, Path(spec.file).name))
     files[f"{spec.name}__host.c"] = host_driver_source(spec)
-    defines = [f"-D{spec.name.upper()}_CHECK_INVARIANTS=1"]
-    key = "host" + cbridge._key(files, defines)
-    if key in _LOADED:
-        return _LOADED[key]
-    modname = f"_gaitspec_host_{key}"
-    root = cbridge.build_dir()
-    final = root / key
-    so = final / f"{modname}{sysconfig.get_config_var('EXT_SUFFIX')}"
-    if not so.exists():
-        root.mkdir(parents=True, exist_ok=True)
-        tmp = Path(tempfile.mkdtemp(prefix=f"{key}.", dir=root))
-        try:
-            cbridge._compile(tmp, modname, files, _decls(spec), defines)
-            try:
-                os.rename(tmp, final)  # a concurrent build of the same key may win
-            except OSError:
-                if not so.exists():
-                    raise
-        finally:
-            if tmp.exists():
-                shutil.rmtree(tmp, ignore_errors=True)
-    _LOADED[key] = cbridge._load(so, modname)
-    return _LOADED[key]
+    return cbridge.compile_extension("_gaitspec_host_", files, _decls(spec), [f"-D{spec.name.upper()}_CHECK_INVARIANTS=1"])
 
 
 class CStep:

@@ -221,15 +221,25 @@ def build_many(specs: Sequence[ir.Spec]) -> dict[str, CModel]:
     key = _key(files, defines)
     if key in _LOADED:
         return _LOADED[key]
-    modname = f"_gaitspec_c_{key}"
+    mod = compile_extension("_gaitspec_c_", files, [_driver_decl(s) for s in specs], defines)
+    models = {s.name: CModel(s, mod.ffi, mod.lib) for s in specs}
+    _LOADED[key] = models
+    return models
+
+
+def compile_extension(prefix: str, files: dict[str, str], decls: list[str], defines: list[str]) -> Any:
+    """A cffi extension of C sources (file name -> text) exposing `decls`, compiled with this
+    module's flags once per content (cached on disk under build_dir()); returns the module."""
+    key = _key(files, defines)
+    modname = f"{prefix}{key}"
     root = build_dir()
-    final = root / key
+    final = root / modname
     so = final / f"{modname}{sysconfig.get_config_var('EXT_SUFFIX')}"
     if not so.exists():
         root.mkdir(parents=True, exist_ok=True)
-        tmp = Path(tempfile.mkdtemp(prefix=f"{key}.", dir=root))
+        tmp = Path(tempfile.mkdtemp(prefix=f"{modname}.", dir=root))
         try:
-            _compile(tmp, modname, files, [_driver_decl(s) for s in specs], defines)
+            _compile(tmp, modname, files, decls, defines)
             try:
                 os.rename(tmp, final)  # atomic: a concurrent build of the same key may win
             except OSError:
@@ -238,10 +248,7 @@ def build_many(specs: Sequence[ir.Spec]) -> dict[str, CModel]:
         finally:
             if tmp.exists():
                 shutil.rmtree(tmp, ignore_errors=True)
-    mod = _load(so, modname)
-    models = {s.name: CModel(s, mod.ffi, mod.lib) for s in specs}
-    _LOADED[key] = models
-    return models
+    return _load(so, modname)
 
 
 def build_c(spec: ir.Spec) -> CModel:
