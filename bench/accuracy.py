@@ -1,12 +1,16 @@
-"""Detection accuracy of the three frameworks on the bundled recordings.
+"""Detection accuracy of the three frameworks on the bundled recordings (whole records).
 
-    python bench/accuracy.py [--spec SPEC] [--set NAME=VALUE ...] [--json]
+    python bench/accuracy.py [--spec SPEC] [--set NAME=VALUE ...] [--tuned JSON] [--json]
 
-Runs the spec (its defaults, with any --set overrides) on every bundled recording with each
-framework and prints the Markdown table: per record, whether it is the subject the thresholds
-were tuned on (bench/tune.py) or a test subject, the events detected, extra detections, F1,
-heel-strike and toe-off timing error (detected minus reference, ms), MAE and the per-tick
-phase accuracy; then the pooled test subjects. Matching rules: docs/evaluation.md.
+Prints three Markdown tables (matching rules: docs/evaluation.md):
+
+1. the spec (its defaults, with any --set overrides) on every record, with each framework:
+   whether the record is the subject the defaults were tuned on or a test subject, events
+   detected, extra detections, F1, heel-strike and toe-off timing error (detected minus
+   reference, ms), MAE and per-tick phase accuracy; then the pooled test subjects;
+2. leave one subject out: the values bench/tune.py tuned on each subject (read from --tuned,
+   default bench/loso_tuned.json), tested on the other subjects, per leg;
+3. the foot-sensor frameworks on perturbed insoles (forces scaled, one sensor weakened).
 """
 
 from __future__ import annotations
@@ -16,26 +20,46 @@ import json
 import sys
 import time
 from dataclasses import asdict
+from pathlib import Path
 
 from gaitspec.frontend import load_spec, parse_overrides
-from gaitspec.sim.evaluation.accuracy import accuracy_rows, format_accuracy
+from gaitspec.sim.evaluation.accuracy import accuracy_rows, bundled_loader, format_accuracy, format_loso, loso_rows
+from gaitspec.sim.evaluation.robustness import format_robustness, robustness_rows
 from gaitspec.specs import bundled
+
+TUNED_JSON = Path(__file__).resolve().parent / "loso_tuned.json"
 
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--spec", default=str(bundled("carry_assist.yaml")))
     ap.add_argument("--set", action="append", metavar="NAME=VALUE", default=[])
+    ap.add_argument("--tuned", default=str(TUNED_JSON), help="tuned values per fold, written by bench/tune.py")
     ap.add_argument("--json", action="store_true", help="print the rows as JSON instead")
     args = ap.parse_args()
     t0 = time.perf_counter()
     spec = load_spec(args.spec, parse_overrides(args.set))
-    rows = accuracy_rows(spec)
+    load = bundled_loader(spec)
+    rows = accuracy_rows(spec, load=load)
+    tuned_path = Path(args.tuned)
+    tuned_file = json.loads(tuned_path.read_text(encoding="utf-8")) if tuned_path.exists() else {"tuned": {}}
+    loso = loso_rows(spec, tuned_file["tuned"], load)
+    robust = robustness_rows(spec, load=load)
     if args.json:
-        print(json.dumps([asdict(r) for r in rows], indent=1))
-    else:
-        print(format_accuracy(rows))
-        print(f"\n({time.perf_counter() - t0:.1f} s)", file=sys.stderr)
+        print(json.dumps({"spec": [asdict(r) for r in rows], "loso": [asdict(r) for r in loso],
+                          "robustness": [asdict(r) for r in robust]}, indent=1))
+        return 0
+    print("### The spec's defaults on every record\n")
+    print(format_accuracy(rows))
+    print("\n### Leave one subject out (values tuned by bench/tune.py on one subject, tested on the others)\n")
+    if not tuned_path.exists():
+        print(f"no {tuned_path}: run bench/tune.py to tune each subject\n")
+    elif tuned_file.get("spec_hash") != load_spec(args.spec).source_hash:
+        print(f"note: {tuned_path} was tuned on another version of the spec: run bench/tune.py to refresh it\n")
+    print(format_loso(loso))
+    print("\n### Foot sensors on perturbed insoles (all three gaitpdb records, the spec's defaults)\n")
+    print(format_robustness(robust))
+    print(f"\n({time.perf_counter() - t0:.1f} s)", file=sys.stderr)
     return 0
 
 

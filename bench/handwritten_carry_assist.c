@@ -31,8 +31,10 @@ void hw_params_init(hw_params *p)
     p->k_swing = 0.0f;
     p->fsr_on = 110.0f;
     p->fsr_off = 100.0f;
-    p->fsr2_on = 100.0f;
-    p->fsr2_off = 40.0f;
+    p->fsr2_on = 0.4f;
+    p->fsr2_off = 0.2f;
+    p->fsr2_avg_ms = 1000.0f;
+    p->fsr2_min = 10.0f;
     p->hip_sign = 0u;
     p->stance_cross = 0u;
     p->peak_min = 90.0f;
@@ -45,6 +47,7 @@ void hw_params_init(hw_params *p)
     p->ramp_on_ticks = ms_to_ticks((double)p->ramp_on_ms);
     p->ramp_off_ticks = ms_to_ticks((double)p->ramp_off_ms);
     p->lp_alpha = (float)(10.0 / ((double)p->hip_lp_ms + 10.0));
+    p->load_alpha = (float)(10.0 / ((double)p->fsr2_avg_ms + 10.0));
 }
 
 void hw_set_framework(hw_params *p, uint8_t framework)
@@ -70,6 +73,7 @@ void hw_init(hw_state *s)
         s->lp[i] = 0.0f;
         s->prev[i] = 0.0f;
         s->prev2[i] = 0.0f;
+        s->load[i][0] = s->load[i][1] = 0.0f;
         s->ramp[i].y = 0.0f;
         s->ramp[i].start = 0.0f;
         s->ramp[i].target = 0.0f;
@@ -156,11 +160,27 @@ static inline void hip_filter(float x, bool first, float alpha, float *lp, float
     *pv = p1;
 }
 
+static inline float lowpass_f(float x, bool first, float alpha, float y)
+{
+    return (first || !((y - y) == 0.0f)) ? x : y + alpha * (x - y);
+}
+
+static inline void load_filter(float x, bool first, float alpha, float *stage)
+{
+    stage[0] = lowpass_f(x, first, alpha, stage[0]);
+    stage[1] = lowpass_f(stage[0], first, alpha, stage[1]);
+}
+
+static inline float max_f(float a, float b)
+{
+    return a > b ? a : b;
+}
+
 /* One leg's phase: Schmitt trigger on its foot (either cluster loaded starts stance, the whole
  * foot unloaded starts swing), or (actuators velocity) its own velocity peak ends stance and the
  * other leg's zero crossing ends swing; both only after the debounce time. */
 static inline void leg_update(uint8_t *leg, uint32_t *ticks, const hw_params *p, bool av, const float *f,
-                              float hv, float pv, float pv2, float hv_other, float pv_other)
+                              float load, float hv, float pv, float pv2, float hv_other, float pv_other)
 {
     const bool stance = *leg == HW_STANCE;
     uint32_t t = *ticks;
@@ -180,10 +200,10 @@ static inline void leg_update(uint8_t *leg, uint32_t *ticks, const hw_params *p,
             const float back = two ? f[0] : ((f[0] + f[1]) + f[2]) + f[3];
             const float front = two ? f[6] : ((f[4] + f[5]) + f[6]) + f[7];
             if (stance) {
-                const float off = two ? p->fsr2_off : p->fsr_off;
+                const float off = two ? max_f(p->fsr2_off * load, p->fsr2_min) : p->fsr_off;
                 go = back + front < off;
             } else {
-                const float on = two ? p->fsr2_on : p->fsr_on;
+                const float on = two ? max_f(p->fsr2_on * load, p->fsr2_min) : p->fsr_on;
                 go = back > on || front > on;
             }
         }
@@ -204,8 +224,11 @@ void hw_step(hw_state *s, const hw_params *p, const hw_inputs *in, hw_outputs *o
 
     hip_filter(sgn * in->hip_vel_l, first, p->lp_alpha, &s->lp[0], &s->prev[0], &s->prev2[0], &hv_l, &pv_l, &pv2_l);
     hip_filter(sgn * in->hip_vel_r, first, p->lp_alpha, &s->lp[1], &s->prev[1], &s->prev2[1], &hv_r, &pv_r, &pv2_r);
-    leg_update(&s->leg[0], &s->leg_ticks[0], p, av, in->fsr_l, hv_l, pv_l, pv2_l, hv_r, pv_r);
-    leg_update(&s->leg[1], &s->leg_ticks[1], p, av, in->fsr_r, hv_r, pv_r, pv2_r, hv_l, pv_l);
+    /* The 2-sensor insole's mean load: two low-pass stages of heel + metatarsal, every tick. */
+    load_filter(in->fsr_l[0] + in->fsr_l[6], first, p->load_alpha, s->load[0]);
+    load_filter(in->fsr_r[0] + in->fsr_r[6], first, p->load_alpha, s->load[1]);
+    leg_update(&s->leg[0], &s->leg_ticks[0], p, av, in->fsr_l, s->load[0][1], hv_l, pv_l, pv2_l, hv_r, pv_r);
+    leg_update(&s->leg[1], &s->leg_ticks[1], p, av, in->fsr_r, s->load[1][1], hv_r, pv_r, pv2_r, hv_l, pv_l);
 
     /* Gait: fault, disabled, or the phase the legs give. */
     {

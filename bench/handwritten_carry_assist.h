@@ -29,14 +29,14 @@ typedef struct {
 typedef struct {
     uint8_t framework;
     float k_myo, emg_max, k_double, k_single, k_swing;
-    float fsr_on, fsr_off, fsr2_on, fsr2_off;
+    float fsr_on, fsr_off, fsr2_on, fsr2_off, fsr2_avg_ms, fsr2_min;
     uint8_t hip_sign, stance_cross;
     float peak_min, hip_lp_ms, debounce_ms;
     uint8_t ramp;
     float ramp_on_ms, ramp_off_ms;
     /* derived */
     uint32_t debounce_ticks, ramp_on_ticks, ramp_off_ticks;
-    float lp_alpha;
+    float lp_alpha, load_alpha;
 } hw_params;
 
 typedef struct {
@@ -51,6 +51,7 @@ typedef struct {
     float lp[2];    /* filtered hip velocity */
     float prev[2];  /* its value one tick ago */
     float prev2[2]; /* two ticks ago */
+    float load[2][2]; /* per foot: the 2-sensor load after the first and the second low-pass */
     hw_ramp ramp[2];
     bool started;
 } hw_state;

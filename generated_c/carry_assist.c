@@ -18,8 +18,8 @@
 /* Static size contract: the fields of each struct follow one another without padding (they are
  * ordered by alignment). A build where this fails has an unusual ABI: the array size becomes -1. */
 typedef char carry_assist_inputs_unpadded[offsetof(carry_assist_inputs, enable) == 100u ? 1 : -1];
-typedef char carry_assist_params_unpadded[offsetof(carry_assist_params, ramp) == 75u ? 1 : -1];
-typedef char carry_assist_state_unpadded[offsetof(carry_assist_state, started__) == 75u ? 1 : -1];
+typedef char carry_assist_params_unpadded[offsetof(carry_assist_params, ramp) == 87u ? 1 : -1];
+typedef char carry_assist_state_unpadded[offsetof(carry_assist_state, started__) == 91u ? 1 : -1];
 typedef char carry_assist_outputs_unpadded[offsetof(carry_assist_outputs, violated__) == 16u ? 1 : -1];
 
 /* ceil(ms * rate / 1000) in double precision, saturated to uint32 (semantics.ms_to_ticks). */
@@ -46,6 +46,7 @@ static double gs_alpha(double tau_ms)
 
 /* Neither infinite nor NaN: x - x is 0 only then (no libm, and no -ffinite-math-only). */
 static inline bool gs_is_finite(float x) { return (x - x) == 0.0f; }
+static inline float gs_max(float a, float b) { return a > b ? a : b; }
 static inline float gs_clamp(float x, float lo, float hi) { return x < lo ? lo : (x > hi ? hi : x); }
 /* Every element within [lo, hi] (false for NaN). */
 static inline bool gs_all_in(const float *x, uint32_t n, float lo, float hi)
@@ -129,16 +130,19 @@ void carry_assist_params_init(carry_assist_params *p)
     p->k_swing = 0.0f; /* spec/carry_assist.yaml:24 */
     p->fsr_on = 110.0f; /* spec/carry_assist.yaml:25 */
     p->fsr_off = 100.0f; /* spec/carry_assist.yaml:26 */
-    p->fsr2_on = 100.0f; /* spec/carry_assist.yaml:27 */
-    p->fsr2_off = 40.0f; /* spec/carry_assist.yaml:28 */
-    p->hip_sign = CARRY_ASSIST_HIP_SIGN_FLEXION_POSITIVE; /* spec/carry_assist.yaml:29 */
-    p->stance_cross = CARRY_ASSIST_STANCE_CROSS_UPWARD; /* spec/carry_assist.yaml:30 */
-    p->peak_min = 90.0f; /* spec/carry_assist.yaml:31 */
-    p->hip_lp_ms = 0.0f; /* spec/carry_assist.yaml:32 */
-    p->debounce_ms = 100.0f; /* spec/carry_assist.yaml:33 */
-    p->ramp = CARRY_ASSIST_RAMP_NONE; /* spec/carry_assist.yaml:34 */
-    p->ramp_on_ms = 0.0f; /* spec/carry_assist.yaml:35 */
-    p->ramp_off_ms = 0.0f; /* spec/carry_assist.yaml:36 */
+    p->fsr2_on = 0.4f; /* spec/carry_assist.yaml:27 */
+    p->fsr2_off = 0.2f; /* spec/carry_assist.yaml:28 */
+    p->fsr2_avg_ms = 1000.0f; /* spec/carry_assist.yaml:29 */
+    p->fsr2_min = 10.0f; /* spec/carry_assist.yaml:30 */
+    p->hip_sign = CARRY_ASSIST_HIP_SIGN_FLEXION_POSITIVE; /* spec/carry_assist.yaml:31 */
+    p->stance_cross = CARRY_ASSIST_STANCE_CROSS_UPWARD; /* spec/carry_assist.yaml:32 */
+    p->peak_min = 90.0f; /* spec/carry_assist.yaml:33 */
+    p->hip_lp_ms = 0.0f; /* spec/carry_assist.yaml:34 */
+    p->debounce_ms = 100.0f; /* spec/carry_assist.yaml:35 */
+    p->ramp = CARRY_ASSIST_RAMP_NONE; /* spec/carry_assist.yaml:36 */
+    p->ramp_on_ms = 0.0f; /* spec/carry_assist.yaml:37 */
+    p->ramp_off_ms = 0.0f; /* spec/carry_assist.yaml:38 */
+    p->fsr2_avg_ms__alpha = (float)gs_alpha((double)p->fsr2_avg_ms);
     p->hip_lp_ms__alpha = (float)gs_alpha((double)p->hip_lp_ms);
     p->debounce_ms__ticks = gs_ms_to_ticks((double)p->debounce_ms);
     p->ramp_on_ms__ticks = gs_ms_to_ticks((double)p->ramp_on_ms);
@@ -197,63 +201,76 @@ int carry_assist_set_param(carry_assist_params *p, carry_assist_param_id id, dou
         p->fsr_off = (float)value;
         return CARRY_ASSIST_OK;
     case CARRY_ASSIST_PARAM_FSR2_ON: /* spec/carry_assist.yaml:27 */
-        if (!(value >= 0.0 && value <= 1000.0)) {
+        if (!(value >= 0.0 && value <= 2.0)) {
             return CARRY_ASSIST_ERANGE;
         }
         p->fsr2_on = (float)value;
         return CARRY_ASSIST_OK;
     case CARRY_ASSIST_PARAM_FSR2_OFF: /* spec/carry_assist.yaml:28 */
-        if (!(value >= 0.0 && value <= 1000.0)) {
+        if (!(value >= 0.0 && value <= 2.0)) {
             return CARRY_ASSIST_ERANGE;
         }
         p->fsr2_off = (float)value;
         return CARRY_ASSIST_OK;
-    case CARRY_ASSIST_PARAM_HIP_SIGN: /* spec/carry_assist.yaml:29 */
+    case CARRY_ASSIST_PARAM_FSR2_AVG_MS: /* spec/carry_assist.yaml:29 */
+        if (!(value >= 100.0 && value <= 10000.0)) {
+            return CARRY_ASSIST_ERANGE;
+        }
+        p->fsr2_avg_ms = (float)value;
+        p->fsr2_avg_ms__alpha = (float)gs_alpha((double)p->fsr2_avg_ms);
+        return CARRY_ASSIST_OK;
+    case CARRY_ASSIST_PARAM_FSR2_MIN: /* spec/carry_assist.yaml:30 */
+        if (!(value >= 0.0 && value <= 1000.0)) {
+            return CARRY_ASSIST_ERANGE;
+        }
+        p->fsr2_min = (float)value;
+        return CARRY_ASSIST_OK;
+    case CARRY_ASSIST_PARAM_HIP_SIGN: /* spec/carry_assist.yaml:31 */
         if (!(value >= 0.0 && value <= 1.0) || (double)(uint8_t)value != value) {
             return CARRY_ASSIST_ERANGE;
         }
         p->hip_sign = (uint8_t)value;
         return CARRY_ASSIST_OK;
-    case CARRY_ASSIST_PARAM_STANCE_CROSS: /* spec/carry_assist.yaml:30 */
+    case CARRY_ASSIST_PARAM_STANCE_CROSS: /* spec/carry_assist.yaml:32 */
         if (!(value >= 0.0 && value <= 1.0) || (double)(uint8_t)value != value) {
             return CARRY_ASSIST_ERANGE;
         }
         p->stance_cross = (uint8_t)value;
         return CARRY_ASSIST_OK;
-    case CARRY_ASSIST_PARAM_PEAK_MIN: /* spec/carry_assist.yaml:31 */
+    case CARRY_ASSIST_PARAM_PEAK_MIN: /* spec/carry_assist.yaml:33 */
         if (!(value >= 0.0 && value <= 500.0)) {
             return CARRY_ASSIST_ERANGE;
         }
         p->peak_min = (float)value;
         return CARRY_ASSIST_OK;
-    case CARRY_ASSIST_PARAM_HIP_LP_MS: /* spec/carry_assist.yaml:32 */
+    case CARRY_ASSIST_PARAM_HIP_LP_MS: /* spec/carry_assist.yaml:34 */
         if (!(value >= 0.0 && value <= 200.0)) {
             return CARRY_ASSIST_ERANGE;
         }
         p->hip_lp_ms = (float)value;
         p->hip_lp_ms__alpha = (float)gs_alpha((double)p->hip_lp_ms);
         return CARRY_ASSIST_OK;
-    case CARRY_ASSIST_PARAM_DEBOUNCE_MS: /* spec/carry_assist.yaml:33 */
+    case CARRY_ASSIST_PARAM_DEBOUNCE_MS: /* spec/carry_assist.yaml:35 */
         if (!(value >= 0.0 && value <= 500.0)) {
             return CARRY_ASSIST_ERANGE;
         }
         p->debounce_ms = (float)value;
         p->debounce_ms__ticks = gs_ms_to_ticks((double)p->debounce_ms);
         return CARRY_ASSIST_OK;
-    case CARRY_ASSIST_PARAM_RAMP: /* spec/carry_assist.yaml:34 */
+    case CARRY_ASSIST_PARAM_RAMP: /* spec/carry_assist.yaml:36 */
         if (!(value >= 0.0 && value <= 4.0) || (double)(uint8_t)value != value) {
             return CARRY_ASSIST_ERANGE;
         }
         p->ramp = (uint8_t)value;
         return CARRY_ASSIST_OK;
-    case CARRY_ASSIST_PARAM_RAMP_ON_MS: /* spec/carry_assist.yaml:35 */
+    case CARRY_ASSIST_PARAM_RAMP_ON_MS: /* spec/carry_assist.yaml:37 */
         if (!(value >= 0.0 && value <= 500.0)) {
             return CARRY_ASSIST_ERANGE;
         }
         p->ramp_on_ms = (float)value;
         p->ramp_on_ms__ticks = gs_ms_to_ticks((double)p->ramp_on_ms);
         return CARRY_ASSIST_OK;
-    case CARRY_ASSIST_PARAM_RAMP_OFF_MS: /* spec/carry_assist.yaml:36 */
+    case CARRY_ASSIST_PARAM_RAMP_OFF_MS: /* spec/carry_assist.yaml:38 */
         if (!(value >= 0.0 && value <= 500.0)) {
             return CARRY_ASSIST_ERANGE;
         }
@@ -273,6 +290,10 @@ void carry_assist_init(carry_assist_state *s)
     s->prev_hv_l = 0.0f;
     s->prev2_hv_l = 0.0f;
     s->prev2_hv_r = 0.0f;
+    s->lp_mean2_l = 0.0f;
+    s->lp_mean2_l_1 = 0.0f;
+    s->lp_mean2_r = 0.0f;
+    s->lp_mean2_r_3 = 0.0f;
     s->lp_hv_l = 0.0f;
     s->lp_hv_r = 0.0f;
     s->ramp_k_l.y = 0.0f;
@@ -369,93 +390,107 @@ static inline bool gs_valid_enable(const carry_assist_inputs *in)
     return in->enable_age_ms <= 100u;
 }
 
-/* signal back_l, spec/carry_assist.yaml:44 */
+/* signal back_l, spec/carry_assist.yaml:47 */
 static inline float gs_sig_back_l(const carry_assist_inputs *in, bool sig__fs2)
 {
     return sig__fs2 ? in->fsr_l[0] : in->fsr_l[0] + in->fsr_l[1] + in->fsr_l[2] + in->fsr_l[3];
 }
 
-/* signal front_l, spec/carry_assist.yaml:45 */
+/* signal front_l, spec/carry_assist.yaml:48 */
 static inline float gs_sig_front_l(const carry_assist_inputs *in, bool sig__fs2)
 {
     return sig__fs2 ? in->fsr_l[6] : in->fsr_l[4] + in->fsr_l[5] + in->fsr_l[6] + in->fsr_l[7];
 }
 
-/* signal back_r, spec/carry_assist.yaml:46 */
+/* signal back_r, spec/carry_assist.yaml:49 */
 static inline float gs_sig_back_r(const carry_assist_inputs *in, bool sig__fs2)
 {
     return sig__fs2 ? in->fsr_r[0] : in->fsr_r[0] + in->fsr_r[1] + in->fsr_r[2] + in->fsr_r[3];
 }
 
-/* signal front_r, spec/carry_assist.yaml:47 */
+/* signal front_r, spec/carry_assist.yaml:50 */
 static inline float gs_sig_front_r(const carry_assist_inputs *in, bool sig__fs2)
 {
     return sig__fs2 ? in->fsr_r[6] : in->fsr_r[4] + in->fsr_r[5] + in->fsr_r[6] + in->fsr_r[7];
 }
 
-/* signal load_l, spec/carry_assist.yaml:54 */
-static inline bool gs_sig_load_l(const carry_assist_inputs *in, float sig__f_on, bool sig__fs2)
+/* signal f_off_l, spec/carry_assist.yaml:57 */
+static inline float gs_sig_f_off_l(const carry_assist_params *p, bool sig__fs2, float sig__mean2_l)
 {
-    return gs_sig_back_l(in, sig__fs2) > sig__f_on || gs_sig_front_l(in, sig__fs2) > sig__f_on;
+    return sig__fs2 ? gs_max(p->fsr2_off * sig__mean2_l, p->fsr2_min) : p->fsr_off;
 }
 
-/* signal unload_l, spec/carry_assist.yaml:55 */
-static inline bool gs_sig_unload_l(const carry_assist_inputs *in, float sig__f_off, bool sig__fs2)
+/* signal f_off_r, spec/carry_assist.yaml:59 */
+static inline float gs_sig_f_off_r(const carry_assist_params *p, bool sig__fs2, float sig__mean2_r)
 {
-    return gs_sig_back_l(in, sig__fs2) + gs_sig_front_l(in, sig__fs2) < sig__f_off;
+    return sig__fs2 ? gs_max(p->fsr2_off * sig__mean2_r, p->fsr2_min) : p->fsr_off;
 }
 
-/* signal load_r, spec/carry_assist.yaml:56 */
-static inline bool gs_sig_load_r(const carry_assist_inputs *in, float sig__f_on, bool sig__fs2)
+/* signal load_l, spec/carry_assist.yaml:64 */
+static inline bool gs_sig_load_l(const carry_assist_inputs *in, float sig__f_on_l, bool sig__fs2)
 {
-    return gs_sig_back_r(in, sig__fs2) > sig__f_on || gs_sig_front_r(in, sig__fs2) > sig__f_on;
+    return gs_sig_back_l(in, sig__fs2) > sig__f_on_l || gs_sig_front_l(in, sig__fs2) > sig__f_on_l;
 }
 
-/* signal unload_r, spec/carry_assist.yaml:57 */
-static inline bool gs_sig_unload_r(const carry_assist_inputs *in, float sig__f_off, bool sig__fs2)
+/* signal unload_l, spec/carry_assist.yaml:65 */
+static inline bool gs_sig_unload_l(const carry_assist_inputs *in, const carry_assist_params *p, bool sig__fs2,
+          float sig__mean2_l)
 {
-    return gs_sig_back_r(in, sig__fs2) + gs_sig_front_r(in, sig__fs2) < sig__f_off;
+    return gs_sig_back_l(in, sig__fs2) + gs_sig_front_l(in, sig__fs2) < gs_sig_f_off_l(p, sig__fs2, sig__mean2_l);
 }
 
-/* signal cross_l, spec/carry_assist.yaml:63 */
+/* signal load_r, spec/carry_assist.yaml:66 */
+static inline bool gs_sig_load_r(const carry_assist_inputs *in, float sig__f_on_r, bool sig__fs2)
+{
+    return gs_sig_back_r(in, sig__fs2) > sig__f_on_r || gs_sig_front_r(in, sig__fs2) > sig__f_on_r;
+}
+
+/* signal unload_r, spec/carry_assist.yaml:67 */
+static inline bool gs_sig_unload_r(const carry_assist_inputs *in, const carry_assist_params *p, bool sig__fs2,
+          float sig__mean2_r)
+{
+    return gs_sig_back_r(in, sig__fs2) + gs_sig_front_r(in, sig__fs2) < gs_sig_f_off_r(p, sig__fs2, sig__mean2_r);
+}
+
+/* signal cross_l, spec/carry_assist.yaml:73 */
 static inline bool gs_sig_cross_l(const carry_assist_params *p, float prev_hv_r, float sig__hv_r)
 {
     return p->stance_cross == CARRY_ASSIST_STANCE_CROSS_UPWARD ? prev_hv_r < 0.0f && sig__hv_r >= 0.0f : prev_hv_r
             > 0.0f && sig__hv_r <= 0.0f;
 }
 
-/* signal cross_r, spec/carry_assist.yaml:64 */
+/* signal cross_r, spec/carry_assist.yaml:74 */
 static inline bool gs_sig_cross_r(const carry_assist_params *p, float prev_hv_l, float sig__hv_l)
 {
     return p->stance_cross == CARRY_ASSIST_STANCE_CROSS_UPWARD ? prev_hv_l < 0.0f && sig__hv_l >= 0.0f : prev_hv_l
             > 0.0f && sig__hv_l <= 0.0f;
 }
 
-/* signal peak_l, spec/carry_assist.yaml:66 */
+/* signal peak_l, spec/carry_assist.yaml:76 */
 static inline bool gs_sig_peak_l(const carry_assist_params *p, float prev2_hv_l, float prev_hv_l, float sig__hv_l)
 {
     return prev_hv_l >= p->peak_min && prev_hv_l > prev2_hv_l && sig__hv_l <= prev_hv_l;
 }
 
-/* signal peak_r, spec/carry_assist.yaml:67 */
+/* signal peak_r, spec/carry_assist.yaml:77 */
 static inline bool gs_sig_peak_r(const carry_assist_params *p, float prev2_hv_r, float prev_hv_r, float sig__hv_r)
 {
     return prev_hv_r >= p->peak_min && prev_hv_r > prev2_hv_r && sig__hv_r <= prev_hv_r;
 }
 
-/* signal feet_ok, spec/carry_assist.yaml:68 */
+/* signal feet_ok, spec/carry_assist.yaml:78 */
 static inline bool gs_sig_feet_ok(const carry_assist_inputs *in)
 {
     return gs_valid_fsr_l(in) && gs_valid_fsr_r(in);
 }
 
-/* signal hips_ok, spec/carry_assist.yaml:69 */
+/* signal hips_ok, spec/carry_assist.yaml:79 */
 static inline bool gs_sig_hips_ok(const carry_assist_inputs *in)
 {
     return gs_valid_hip_vel_l(in) && gs_valid_hip_vel_r(in);
 }
 
-/* signal sensors_ok, spec/carry_assist.yaml:70: the inputs the chosen framework needs are fresh, finite and in range */
+/* signal sensors_ok, spec/carry_assist.yaml:80: the inputs the chosen framework needs are fresh, finite and in range */
 static inline bool gs_sig_sensors_ok(const carry_assist_inputs *in, bool sig__av)
 {
     return gs_valid_emg(in) && gs_valid_enable(in) && (sig__av ? gs_sig_hips_ok(in) : gs_sig_feet_ok(in));
@@ -466,47 +501,69 @@ void carry_assist_step(carry_assist_state *s, const carry_assist_params *p, cons
 {
     const bool first = !s->started__;
     /* signals, in declared order */
-    const bool sig__fs2 = p->framework == CARRY_ASSIST_FRAMEWORK_FOOT_SENSORS_2; /* spec/carry_assist.yaml:42 */
-    const bool sig__av = p->framework == CARRY_ASSIST_FRAMEWORK_ACTUATORS_VELOCITY; /* spec/carry_assist.yaml:43 */
-    /* signal back_l, spec/carry_assist.yaml:44: gs_sig_back_l(), evaluated where machine leg_l needs it */
-    /* signal front_l, spec/carry_assist.yaml:45: gs_sig_front_l(), evaluated where machine leg_l needs it */
-    /* signal back_r, spec/carry_assist.yaml:46: gs_sig_back_r(), evaluated where machine leg_r needs it */
-    /* signal front_r, spec/carry_assist.yaml:47: gs_sig_front_r(), evaluated where machine leg_r needs it */
-    const float sig__f_on = sig__fs2 ? p->fsr2_on : p->fsr_on; /* spec/carry_assist.yaml:48 */
-    const float sig__f_off = sig__fs2 ? p->fsr2_off : p->fsr_off; /* spec/carry_assist.yaml:49 */
-    /* signal load_l, spec/carry_assist.yaml:54: gs_sig_load_l(), evaluated where machine leg_l needs it */
-    /* signal unload_l, spec/carry_assist.yaml:55: gs_sig_unload_l(), evaluated where machine leg_l needs it */
-    /* signal load_r, spec/carry_assist.yaml:56: gs_sig_load_r(), evaluated where machine leg_r needs it */
-    /* signal unload_r, spec/carry_assist.yaml:57: gs_sig_unload_r(), evaluated where machine leg_r needs it */
-    /* spec/carry_assist.yaml:59 */
+    const bool sig__fs2 = p->framework == CARRY_ASSIST_FRAMEWORK_FOOT_SENSORS_2; /* spec/carry_assist.yaml:45 */
+    const bool sig__av = p->framework == CARRY_ASSIST_FRAMEWORK_ACTUATORS_VELOCITY; /* spec/carry_assist.yaml:46 */
+    /* signal back_l, spec/carry_assist.yaml:47: gs_sig_back_l(), evaluated where machine leg_l needs it */
+    /* signal front_l, spec/carry_assist.yaml:48: gs_sig_front_l(), evaluated where machine leg_l needs it */
+    /* signal back_r, spec/carry_assist.yaml:49: gs_sig_back_r(), evaluated where machine leg_r needs it */
+    /* signal front_r, spec/carry_assist.yaml:50: gs_sig_front_r(), evaluated where machine leg_r needs it */
+    const float lp_mean2_l__in = in->fsr_l[0] + in->fsr_l[6]; /* lowpass(), spec/carry_assist.yaml:54 */
+    const float lp_mean2_l = (first || !gs_is_finite(s->lp_mean2_l)) ? lp_mean2_l__in
+        : s->lp_mean2_l + p->fsr2_avg_ms__alpha * (lp_mean2_l__in - s->lp_mean2_l);
+    s->lp_mean2_l = lp_mean2_l;
+    const float lp_mean2_l_1__in = lp_mean2_l; /* lowpass(), spec/carry_assist.yaml:54 */
+    const float lp_mean2_l_1 = (first || !gs_is_finite(s->lp_mean2_l_1)) ? lp_mean2_l_1__in
+        : s->lp_mean2_l_1 + p->fsr2_avg_ms__alpha * (lp_mean2_l_1__in - s->lp_mean2_l_1);
+    s->lp_mean2_l_1 = lp_mean2_l_1;
+    const float sig__mean2_l = lp_mean2_l_1; /* spec/carry_assist.yaml:54 */
+    const float lp_mean2_r__in = in->fsr_r[0] + in->fsr_r[6]; /* lowpass(), spec/carry_assist.yaml:55 */
+    const float lp_mean2_r = (first || !gs_is_finite(s->lp_mean2_r)) ? lp_mean2_r__in
+        : s->lp_mean2_r + p->fsr2_avg_ms__alpha * (lp_mean2_r__in - s->lp_mean2_r);
+    s->lp_mean2_r = lp_mean2_r;
+    const float lp_mean2_r_3__in = lp_mean2_r; /* lowpass(), spec/carry_assist.yaml:55 */
+    const float lp_mean2_r_3 = (first || !gs_is_finite(s->lp_mean2_r_3)) ? lp_mean2_r_3__in
+        : s->lp_mean2_r_3 + p->fsr2_avg_ms__alpha * (lp_mean2_r_3__in - s->lp_mean2_r_3);
+    s->lp_mean2_r_3 = lp_mean2_r_3;
+    const float sig__mean2_r = lp_mean2_r_3; /* spec/carry_assist.yaml:55 */
+    /* spec/carry_assist.yaml:56 */
+    const float sig__f_on_l = sig__fs2 ? gs_max(p->fsr2_on * sig__mean2_l, p->fsr2_min) : p->fsr_on;
+    /* signal f_off_l, spec/carry_assist.yaml:57: gs_sig_f_off_l(), evaluated where machine leg_l needs it */
+    /* spec/carry_assist.yaml:58 */
+    const float sig__f_on_r = sig__fs2 ? gs_max(p->fsr2_on * sig__mean2_r, p->fsr2_min) : p->fsr_on;
+    /* signal f_off_r, spec/carry_assist.yaml:59: gs_sig_f_off_r(), evaluated where machine leg_r needs it */
+    /* signal load_l, spec/carry_assist.yaml:64: gs_sig_load_l(), evaluated where machine leg_l needs it */
+    /* signal unload_l, spec/carry_assist.yaml:65: gs_sig_unload_l(), evaluated where machine leg_l needs it */
+    /* signal load_r, spec/carry_assist.yaml:66: gs_sig_load_r(), evaluated where machine leg_r needs it */
+    /* signal unload_r, spec/carry_assist.yaml:67: gs_sig_unload_r(), evaluated where machine leg_r needs it */
+    /* spec/carry_assist.yaml:69 */
     const float sig__sgn = p->hip_sign == CARRY_ASSIST_HIP_SIGN_FLEXION_POSITIVE ? 1.0f : -1.0f;
-    const float lp_hv_l__in = sig__sgn * in->hip_vel_l; /* lowpass(), spec/carry_assist.yaml:60 */
+    const float lp_hv_l__in = sig__sgn * in->hip_vel_l; /* lowpass(), spec/carry_assist.yaml:70 */
     const float lp_hv_l = (first || !gs_is_finite(s->lp_hv_l)) ? lp_hv_l__in
         : s->lp_hv_l + p->hip_lp_ms__alpha * (lp_hv_l__in - s->lp_hv_l);
     s->lp_hv_l = lp_hv_l;
-    const float sig__hv_l = lp_hv_l; /* spec/carry_assist.yaml:60 */
-    const float lp_hv_r__in = sig__sgn * in->hip_vel_r; /* lowpass(), spec/carry_assist.yaml:61 */
+    const float sig__hv_l = lp_hv_l; /* spec/carry_assist.yaml:70 */
+    const float lp_hv_r__in = sig__sgn * in->hip_vel_r; /* lowpass(), spec/carry_assist.yaml:71 */
     const float lp_hv_r = (first || !gs_is_finite(s->lp_hv_r)) ? lp_hv_r__in
         : s->lp_hv_r + p->hip_lp_ms__alpha * (lp_hv_r__in - s->lp_hv_r);
     s->lp_hv_r = lp_hv_r;
-    const float sig__hv_r = lp_hv_r; /* spec/carry_assist.yaml:61 */
-    const float prev_hv_r = first ? sig__hv_r : s->prev_hv_r; /* prev(), spec/carry_assist.yaml:63 */
+    const float sig__hv_r = lp_hv_r; /* spec/carry_assist.yaml:71 */
+    const float prev_hv_r = first ? sig__hv_r : s->prev_hv_r; /* prev(), spec/carry_assist.yaml:73 */
     s->prev_hv_r = sig__hv_r;
-    /* signal cross_l, spec/carry_assist.yaml:63: gs_sig_cross_l(), evaluated where machine leg_l needs it */
-    const float prev_hv_l = first ? sig__hv_l : s->prev_hv_l; /* prev(), spec/carry_assist.yaml:64 */
+    /* signal cross_l, spec/carry_assist.yaml:73: gs_sig_cross_l(), evaluated where machine leg_l needs it */
+    const float prev_hv_l = first ? sig__hv_l : s->prev_hv_l; /* prev(), spec/carry_assist.yaml:74 */
     s->prev_hv_l = sig__hv_l;
-    /* signal cross_r, spec/carry_assist.yaml:64: gs_sig_cross_r(), evaluated where machine leg_r needs it */
-    const float prev2_hv_l = first ? prev_hv_l : s->prev2_hv_l; /* prev(), spec/carry_assist.yaml:66 */
+    /* signal cross_r, spec/carry_assist.yaml:74: gs_sig_cross_r(), evaluated where machine leg_r needs it */
+    const float prev2_hv_l = first ? prev_hv_l : s->prev2_hv_l; /* prev(), spec/carry_assist.yaml:76 */
     s->prev2_hv_l = prev_hv_l;
-    /* signal peak_l, spec/carry_assist.yaml:66: gs_sig_peak_l(), evaluated where machine leg_l needs it */
-    const float prev2_hv_r = first ? prev_hv_r : s->prev2_hv_r; /* prev(), spec/carry_assist.yaml:67 */
+    /* signal peak_l, spec/carry_assist.yaml:76: gs_sig_peak_l(), evaluated where machine leg_l needs it */
+    const float prev2_hv_r = first ? prev_hv_r : s->prev2_hv_r; /* prev(), spec/carry_assist.yaml:77 */
     s->prev2_hv_r = prev_hv_r;
-    /* signal peak_r, spec/carry_assist.yaml:67: gs_sig_peak_r(), evaluated where machine leg_r needs it */
-    /* signal feet_ok, spec/carry_assist.yaml:68: gs_sig_feet_ok(), evaluated where machine gait needs it */
-    /* signal hips_ok, spec/carry_assist.yaml:69: gs_sig_hips_ok(), evaluated where machine gait needs it */
-    /* signal sensors_ok, spec/carry_assist.yaml:70: gs_sig_sensors_ok(), evaluated where machine gait needs it */
-    const float sig__tau_exo = p->k_myo * gs_clamp(in->emg / p->emg_max, 0.0f, 1.0f); /* spec/carry_assist.yaml:71 */
-    /* machine leg_l, spec/carry_assist.yaml:74 */
+    /* signal peak_r, spec/carry_assist.yaml:77: gs_sig_peak_r(), evaluated where machine leg_r needs it */
+    /* signal feet_ok, spec/carry_assist.yaml:78: gs_sig_feet_ok(), evaluated where machine gait needs it */
+    /* signal hips_ok, spec/carry_assist.yaml:79: gs_sig_hips_ok(), evaluated where machine gait needs it */
+    /* signal sensors_ok, spec/carry_assist.yaml:80: gs_sig_sensors_ok(), evaluated where machine gait needs it */
+    const float sig__tau_exo = p->k_myo * gs_clamp(in->emg / p->emg_max, 0.0f, 1.0f); /* spec/carry_assist.yaml:81 */
+    /* machine leg_l, spec/carry_assist.yaml:84 */
     uint8_t st__leg_l = s->leg_l;
     {
         uint32_t t = s->leg_l__ticks;
@@ -515,23 +572,23 @@ void carry_assist_step(carry_assist_state *s, const carry_assist_params *p, cons
         }
         switch (st__leg_l) {
         case CARRY_ASSIST_LEG_L_STANCE:
-            if (t >= p->debounce_ms__ticks && !sig__av && gs_sig_unload_l(in, sig__f_off, sig__fs2)) {
-                /* -> swing, spec/carry_assist.yaml:82: not av and unload_l */
+            if (t >= p->debounce_ms__ticks && !sig__av && gs_sig_unload_l(in, p, sig__fs2, sig__mean2_l)) {
+                /* -> swing, spec/carry_assist.yaml:92: not av and unload_l */
                 st__leg_l = CARRY_ASSIST_LEG_L_SWING;
                 t = 0u;
             } else if (t >= p->debounce_ms__ticks && sig__av && gs_sig_peak_l(p, prev2_hv_l, prev_hv_l, sig__hv_l)) {
-                /* -> swing, spec/carry_assist.yaml:84: av and peak_l */
+                /* -> swing, spec/carry_assist.yaml:94: av and peak_l */
                 st__leg_l = CARRY_ASSIST_LEG_L_SWING;
                 t = 0u;
             }
             break;
         case CARRY_ASSIST_LEG_L_SWING:
-            if (t >= p->debounce_ms__ticks && !sig__av && gs_sig_load_l(in, sig__f_on, sig__fs2)) {
-                /* -> stance, spec/carry_assist.yaml:81: not av and load_l */
+            if (t >= p->debounce_ms__ticks && !sig__av && gs_sig_load_l(in, sig__f_on_l, sig__fs2)) {
+                /* -> stance, spec/carry_assist.yaml:91: not av and load_l */
                 st__leg_l = CARRY_ASSIST_LEG_L_STANCE;
                 t = 0u;
             } else if (t >= p->debounce_ms__ticks && sig__av && gs_sig_cross_l(p, prev_hv_r, sig__hv_r)) {
-                /* -> stance, spec/carry_assist.yaml:83: av and cross_l */
+                /* -> stance, spec/carry_assist.yaml:93: av and cross_l */
                 st__leg_l = CARRY_ASSIST_LEG_L_STANCE;
                 t = 0u;
             }
@@ -544,7 +601,7 @@ void carry_assist_step(carry_assist_state *s, const carry_assist_params *p, cons
         s->leg_l = st__leg_l;
         s->leg_l__ticks = t;
     }
-    /* machine leg_r, spec/carry_assist.yaml:85 */
+    /* machine leg_r, spec/carry_assist.yaml:95 */
     uint8_t st__leg_r = s->leg_r;
     {
         uint32_t t = s->leg_r__ticks;
@@ -553,23 +610,23 @@ void carry_assist_step(carry_assist_state *s, const carry_assist_params *p, cons
         }
         switch (st__leg_r) {
         case CARRY_ASSIST_LEG_R_STANCE:
-            if (t >= p->debounce_ms__ticks && !sig__av && gs_sig_unload_r(in, sig__f_off, sig__fs2)) {
-                /* -> swing, spec/carry_assist.yaml:93: not av and unload_r */
+            if (t >= p->debounce_ms__ticks && !sig__av && gs_sig_unload_r(in, p, sig__fs2, sig__mean2_r)) {
+                /* -> swing, spec/carry_assist.yaml:103: not av and unload_r */
                 st__leg_r = CARRY_ASSIST_LEG_R_SWING;
                 t = 0u;
             } else if (t >= p->debounce_ms__ticks && sig__av && gs_sig_peak_r(p, prev2_hv_r, prev_hv_r, sig__hv_r)) {
-                /* -> swing, spec/carry_assist.yaml:95: av and peak_r */
+                /* -> swing, spec/carry_assist.yaml:105: av and peak_r */
                 st__leg_r = CARRY_ASSIST_LEG_R_SWING;
                 t = 0u;
             }
             break;
         case CARRY_ASSIST_LEG_R_SWING:
-            if (t >= p->debounce_ms__ticks && !sig__av && gs_sig_load_r(in, sig__f_on, sig__fs2)) {
-                /* -> stance, spec/carry_assist.yaml:92: not av and load_r */
+            if (t >= p->debounce_ms__ticks && !sig__av && gs_sig_load_r(in, sig__f_on_r, sig__fs2)) {
+                /* -> stance, spec/carry_assist.yaml:102: not av and load_r */
                 st__leg_r = CARRY_ASSIST_LEG_R_STANCE;
                 t = 0u;
             } else if (t >= p->debounce_ms__ticks && sig__av && gs_sig_cross_r(p, prev_hv_l, sig__hv_l)) {
-                /* -> stance, spec/carry_assist.yaml:94: av and cross_r */
+                /* -> stance, spec/carry_assist.yaml:104: av and cross_r */
                 st__leg_r = CARRY_ASSIST_LEG_R_STANCE;
                 t = 0u;
             }
@@ -582,65 +639,65 @@ void carry_assist_step(carry_assist_state *s, const carry_assist_params *p, cons
         s->leg_r = st__leg_r;
         s->leg_r__ticks = t;
     }
-    /* machine gait, spec/carry_assist.yaml:96 */
+    /* machine gait, spec/carry_assist.yaml:106 */
     uint8_t st__gait = s->gait;
     /* first in every state but fault: tested once, before the states' own transitions */
     if (st__gait != CARRY_ASSIST_GAIT_FAULT && !gs_sig_sensors_ok(in, sig__av)) {
-        /* -> fault, spec/carry_assist.yaml:107: not sensors_ok */
+        /* -> fault, spec/carry_assist.yaml:117: not sensors_ok */
         st__gait = CARRY_ASSIST_GAIT_FAULT;
     } else {
         switch (st__gait) {
         case CARRY_ASSIST_GAIT_DISABLED:
             if (in->enable && st__leg_l == CARRY_ASSIST_LEG_L_STANCE && st__leg_r == CARRY_ASSIST_LEG_R_STANCE) {
-                /* -> double_stance, spec/carry_assist.yaml:110: enable and leg_l.stance and leg_r.stance */
+                /* -> double_stance, spec/carry_assist.yaml:120: enable and leg_l.stance and leg_r.stance */
                 st__gait = CARRY_ASSIST_GAIT_DOUBLE_STANCE;
             } else if (in->enable && st__leg_l == CARRY_ASSIST_LEG_L_STANCE && st__leg_r == CARRY_ASSIST_LEG_R_SWING) {
-                /* -> single_stance_l, spec/carry_assist.yaml:111: enable and leg_l.stance and leg_r.swing */
+                /* -> single_stance_l, spec/carry_assist.yaml:121: enable and leg_l.stance and leg_r.swing */
                 st__gait = CARRY_ASSIST_GAIT_SINGLE_STANCE_L;
             } else if (in->enable && st__leg_r == CARRY_ASSIST_LEG_R_STANCE && st__leg_l == CARRY_ASSIST_LEG_L_SWING) {
-                /* -> single_stance_r, spec/carry_assist.yaml:112: enable and leg_r.stance and leg_l.swing */
+                /* -> single_stance_r, spec/carry_assist.yaml:122: enable and leg_r.stance and leg_l.swing */
                 st__gait = CARRY_ASSIST_GAIT_SINGLE_STANCE_R;
             }
             break;
         case CARRY_ASSIST_GAIT_DOUBLE_STANCE:
             if (!in->enable) {
-                /* -> disabled, spec/carry_assist.yaml:109: not enable */
+                /* -> disabled, spec/carry_assist.yaml:119: not enable */
                 st__gait = CARRY_ASSIST_GAIT_DISABLED;
             } else if (st__leg_l == CARRY_ASSIST_LEG_L_STANCE && st__leg_r == CARRY_ASSIST_LEG_R_SWING) {
-                /* -> single_stance_l, spec/carry_assist.yaml:111: enable and leg_l.stance and leg_r.swing */
+                /* -> single_stance_l, spec/carry_assist.yaml:121: enable and leg_l.stance and leg_r.swing */
                 st__gait = CARRY_ASSIST_GAIT_SINGLE_STANCE_L;
             } else if (st__leg_r == CARRY_ASSIST_LEG_R_STANCE && st__leg_l == CARRY_ASSIST_LEG_L_SWING) {
-                /* -> single_stance_r, spec/carry_assist.yaml:112: enable and leg_r.stance and leg_l.swing */
+                /* -> single_stance_r, spec/carry_assist.yaml:122: enable and leg_r.stance and leg_l.swing */
                 st__gait = CARRY_ASSIST_GAIT_SINGLE_STANCE_R;
             }
             break;
         case CARRY_ASSIST_GAIT_SINGLE_STANCE_L:
             if (!in->enable) {
-                /* -> disabled, spec/carry_assist.yaml:109: not enable */
+                /* -> disabled, spec/carry_assist.yaml:119: not enable */
                 st__gait = CARRY_ASSIST_GAIT_DISABLED;
             } else if (st__leg_l == CARRY_ASSIST_LEG_L_STANCE && st__leg_r == CARRY_ASSIST_LEG_R_STANCE) {
-                /* -> double_stance, spec/carry_assist.yaml:110: enable and leg_l.stance and leg_r.stance */
+                /* -> double_stance, spec/carry_assist.yaml:120: enable and leg_l.stance and leg_r.stance */
                 st__gait = CARRY_ASSIST_GAIT_DOUBLE_STANCE;
             } else if (st__leg_r == CARRY_ASSIST_LEG_R_STANCE && st__leg_l == CARRY_ASSIST_LEG_L_SWING) {
-                /* -> single_stance_r, spec/carry_assist.yaml:112: enable and leg_r.stance and leg_l.swing */
+                /* -> single_stance_r, spec/carry_assist.yaml:122: enable and leg_r.stance and leg_l.swing */
                 st__gait = CARRY_ASSIST_GAIT_SINGLE_STANCE_R;
             }
             break;
         case CARRY_ASSIST_GAIT_SINGLE_STANCE_R:
             if (!in->enable) {
-                /* -> disabled, spec/carry_assist.yaml:109: not enable */
+                /* -> disabled, spec/carry_assist.yaml:119: not enable */
                 st__gait = CARRY_ASSIST_GAIT_DISABLED;
             } else if (st__leg_l == CARRY_ASSIST_LEG_L_STANCE && st__leg_r == CARRY_ASSIST_LEG_R_STANCE) {
-                /* -> double_stance, spec/carry_assist.yaml:110: enable and leg_l.stance and leg_r.stance */
+                /* -> double_stance, spec/carry_assist.yaml:120: enable and leg_l.stance and leg_r.stance */
                 st__gait = CARRY_ASSIST_GAIT_DOUBLE_STANCE;
             } else if (st__leg_l == CARRY_ASSIST_LEG_L_STANCE && st__leg_r == CARRY_ASSIST_LEG_R_SWING) {
-                /* -> single_stance_l, spec/carry_assist.yaml:111: enable and leg_l.stance and leg_r.swing */
+                /* -> single_stance_l, spec/carry_assist.yaml:121: enable and leg_l.stance and leg_r.swing */
                 st__gait = CARRY_ASSIST_GAIT_SINGLE_STANCE_L;
             }
             break;
         case CARRY_ASSIST_GAIT_FAULT:
             if (gs_sig_sensors_ok(in, sig__av) && !in->enable) {
-                /* -> disabled, spec/carry_assist.yaml:108: sensors_ok and not enable */
+                /* -> disabled, spec/carry_assist.yaml:118: sensors_ok and not enable */
                 st__gait = CARRY_ASSIST_GAIT_DISABLED;
             }
             break;
@@ -653,19 +710,19 @@ void carry_assist_step(carry_assist_state *s, const carry_assist_params *p, cons
     float so__gait__k_l;
     float so__gait__k_r;
     switch (st__gait) { /* state outputs of gait */
-    case CARRY_ASSIST_GAIT_DISABLED: /* spec/carry_assist.yaml:101 */
+    case CARRY_ASSIST_GAIT_DISABLED: /* spec/carry_assist.yaml:111 */
         so__gait__k_l = 0.0f;
         so__gait__k_r = 0.0f;
         break;
-    case CARRY_ASSIST_GAIT_DOUBLE_STANCE: /* spec/carry_assist.yaml:102 */
+    case CARRY_ASSIST_GAIT_DOUBLE_STANCE: /* spec/carry_assist.yaml:112 */
         so__gait__k_l = p->k_double;
         so__gait__k_r = p->k_double;
         break;
-    case CARRY_ASSIST_GAIT_SINGLE_STANCE_L: /* spec/carry_assist.yaml:103 */
+    case CARRY_ASSIST_GAIT_SINGLE_STANCE_L: /* spec/carry_assist.yaml:113 */
         so__gait__k_l = p->k_single;
         so__gait__k_r = p->k_swing;
         break;
-    case CARRY_ASSIST_GAIT_SINGLE_STANCE_R: /* spec/carry_assist.yaml:104 */
+    case CARRY_ASSIST_GAIT_SINGLE_STANCE_R: /* spec/carry_assist.yaml:114 */
         so__gait__k_l = p->k_swing;
         so__gait__k_r = p->k_single;
         break;
@@ -675,26 +732,26 @@ void carry_assist_step(carry_assist_state *s, const carry_assist_params *p, cons
         break;
     }
     /* outputs, from the post-transition states */
-    /* output k_l, spec/carry_assist.yaml:115 */
-    /* ramped, spec/carry_assist.yaml:115: a new target starts from the current value */
+    /* output k_l, spec/carry_assist.yaml:125 */
+    /* ramped, spec/carry_assist.yaml:125: a new target starts from the current value */
     const float v__k_l = gs_ramp(&s->ramp_k_l, so__gait__k_l, first, p->ramp, p->ramp_on_ms__ticks,
               p->ramp_off_ms__ticks);
     /* not finite: the safe value; else saturated to [0, 1] */
     const float o__k_l = gs_is_finite(v__k_l) ? gs_clamp(v__k_l, 0.0f, 1.0f) : 0.0f;
     out->k_l = o__k_l;
-    /* output k_r, spec/carry_assist.yaml:116 */
-    /* ramped, spec/carry_assist.yaml:116: a new target starts from the current value */
+    /* output k_r, spec/carry_assist.yaml:126 */
+    /* ramped, spec/carry_assist.yaml:126: a new target starts from the current value */
     const float v__k_r = gs_ramp(&s->ramp_k_r, so__gait__k_r, first, p->ramp, p->ramp_on_ms__ticks,
               p->ramp_off_ms__ticks);
     /* not finite: the safe value; else saturated to [0, 1] */
     const float o__k_r = gs_is_finite(v__k_r) ? gs_clamp(v__k_r, 0.0f, 1.0f) : 0.0f;
     out->k_r = o__k_r;
-    /* output tau_l, spec/carry_assist.yaml:117 */
+    /* output tau_l, spec/carry_assist.yaml:127 */
     const float v__tau_l = st__gait == CARRY_ASSIST_GAIT_FAULT ? 0.0f : o__k_l * sig__tau_exo;
     /* not finite: the safe value; else saturated to [0, 40] */
     const float o__tau_l = gs_is_finite(v__tau_l) ? gs_clamp(v__tau_l, 0.0f, 40.0f) : 0.0f;
     out->tau_l = o__tau_l;
-    /* output tau_r, spec/carry_assist.yaml:118 */
+    /* output tau_r, spec/carry_assist.yaml:128 */
     const float v__tau_r = st__gait == CARRY_ASSIST_GAIT_FAULT ? 0.0f : o__k_r * sig__tau_exo;
     /* not finite: the safe value; else saturated to [0, 40] */
     const float o__tau_r = gs_is_finite(v__tau_r) ? gs_clamp(v__tau_r, 0.0f, 40.0f) : 0.0f;
@@ -703,38 +760,38 @@ void carry_assist_step(carry_assist_state *s, const carry_assist_params *p, cons
     out->violated__[0] = 0u;
     #if CARRY_ASSIST_CHECK_INVARIANTS
     if (!(o__tau_l >= 0.0f && o__tau_l <= p->k_myo && o__tau_r >= 0.0f && o__tau_r <= p->k_myo)) {
-        /* torque_bounded, spec/carry_assist.yaml:121: tau_l >= 0 and tau_l <= k_myo and tau_r >= 0 and tau_r <=
+        /* torque_bounded, spec/carry_assist.yaml:131: tau_l >= 0 and tau_l <= k_myo and tau_r >= 0 and tau_r <=
          * k_myo
          */
         out->violated__[0] |= UINT32_C(1) << 0;
     }
     if (!(!(st__gait == CARRY_ASSIST_GAIT_FAULT) || (o__tau_l == 0.0f && o__tau_r == 0.0f))) {
-        /* fault_is_zero, spec/carry_assist.yaml:122: gait.fault -> tau_l == 0 and tau_r == 0 */
+        /* fault_is_zero, spec/carry_assist.yaml:132: gait.fault -> tau_l == 0 and tau_r == 0 */
         out->violated__[0] |= UINT32_C(1) << 1;
     }
     if (!(!(st__gait == CARRY_ASSIST_GAIT_DISABLED && s->ramp_k_l.k >= s->ramp_k_l.n && s->ramp_k_r.k >= s->ramp_k_r.n)
                 || (o__tau_l == 0.0f && o__tau_r == 0.0f))) {
-        /* disabled_settles_to_zero, spec/carry_assist.yaml:123: gait.disabled and settled(k_l) and settled(k_r) ->
+        /* disabled_settles_to_zero, spec/carry_assist.yaml:133: gait.disabled and settled(k_l) and settled(k_r) ->
          * tau_l == 0 and tau_r == 0
          */
         out->violated__[0] |= UINT32_C(1) << 2;
     }
     if (!(!(p->k_swing == 0.0f && st__gait == CARRY_ASSIST_GAIT_SINGLE_STANCE_L && s->ramp_k_r.k >= s->ramp_k_r.n)
                 || o__tau_r == 0.0f)) {
-        /* swing_leg_free_r, spec/carry_assist.yaml:124: k_swing == 0 and gait.single_stance_l and settled(k_r) ->
+        /* swing_leg_free_r, spec/carry_assist.yaml:134: k_swing == 0 and gait.single_stance_l and settled(k_r) ->
          * tau_r == 0
          */
         out->violated__[0] |= UINT32_C(1) << 3;
     }
     if (!(!(p->k_swing == 0.0f && st__gait == CARRY_ASSIST_GAIT_SINGLE_STANCE_R && s->ramp_k_l.k >= s->ramp_k_l.n)
                 || o__tau_l == 0.0f)) {
-        /* swing_leg_free_l, spec/carry_assist.yaml:125: k_swing == 0 and gait.single_stance_r and settled(k_l) ->
+        /* swing_leg_free_l, spec/carry_assist.yaml:135: k_swing == 0 and gait.single_stance_r and settled(k_l) ->
          * tau_l == 0
          */
         out->violated__[0] |= UINT32_C(1) << 4;
     }
     if (!(o__k_l >= 0.0f && o__k_l <= 1.0f && o__k_r >= 0.0f && o__k_r <= 1.0f)) {
-        /* factors_in_unit_range, spec/carry_assist.yaml:126: k_l >= 0 and k_l <= 1 and k_r >= 0 and k_r <= 1 */
+        /* factors_in_unit_range, spec/carry_assist.yaml:136: k_l >= 0 and k_l <= 1 and k_r >= 0 and k_r <= 1 */
         out->violated__[0] |= UINT32_C(1) << 5;
     }
     #endif

@@ -34,11 +34,11 @@
 #endif
 
 /* sha256 of the spec text (and any --set overrides); the uint32 is its first 8 hex digits. */
-#define CARRY_ASSIST_SPEC_HASH "9725078aa2a527532375145e8269fda17f2dbaed4443b2bfe4cb761838c11a19"
-#define CARRY_ASSIST_SPEC_HASH32 UINT32_C(0x9725078a)
+#define CARRY_ASSIST_SPEC_HASH "94427e12794c81b4b8c9e22dc218a31dd5a3cc1f15166bcb9046f42aaaef9356"
+#define CARRY_ASSIST_SPEC_HASH32 UINT32_C(0x94427e12)
 #define CARRY_ASSIST_RATE_HZ 100.0
 #define CARRY_ASSIST_N_INPUTS 6
-#define CARRY_ASSIST_N_PARAMS 18
+#define CARRY_ASSIST_N_PARAMS 20
 #define CARRY_ASSIST_N_MACHINES 3
 #define CARRY_ASSIST_N_OUTPUTS 4
 #define CARRY_ASSIST_N_INVARIANTS 6
@@ -62,19 +62,19 @@ enum {
     CARRY_ASSIST_FRAMEWORK_ACTUATORS_VELOCITY = 2
 };
 
-/* parameter hip_sign, spec/carry_assist.yaml:29 */
+/* parameter hip_sign, spec/carry_assist.yaml:31 */
 enum {
     CARRY_ASSIST_HIP_SIGN_FLEXION_POSITIVE = 0,
     CARRY_ASSIST_HIP_SIGN_EXTENSION_POSITIVE = 1
 };
 
-/* parameter stance_cross, spec/carry_assist.yaml:30 */
+/* parameter stance_cross, spec/carry_assist.yaml:32 */
 enum {
     CARRY_ASSIST_STANCE_CROSS_UPWARD = 0,
     CARRY_ASSIST_STANCE_CROSS_DOWNWARD = 1
 };
 
-/* parameter ramp, spec/carry_assist.yaml:34 */
+/* parameter ramp, spec/carry_assist.yaml:36 */
 enum {
     CARRY_ASSIST_RAMP_NONE = 0,
     CARRY_ASSIST_RAMP_LINEAR = 1,
@@ -83,19 +83,19 @@ enum {
     CARRY_ASSIST_RAMP_COSINE = 4
 };
 
-/* states of machine leg_l, spec/carry_assist.yaml:74; held in a uint8_t */
+/* states of machine leg_l, spec/carry_assist.yaml:84; held in a uint8_t */
 enum {
     CARRY_ASSIST_LEG_L_STANCE = 0,
     CARRY_ASSIST_LEG_L_SWING = 1
 };
 
-/* states of machine leg_r, spec/carry_assist.yaml:85; held in a uint8_t */
+/* states of machine leg_r, spec/carry_assist.yaml:95; held in a uint8_t */
 enum {
     CARRY_ASSIST_LEG_R_STANCE = 0,
     CARRY_ASSIST_LEG_R_SWING = 1
 };
 
-/* states of machine gait, spec/carry_assist.yaml:96; held in a uint8_t */
+/* states of machine gait, spec/carry_assist.yaml:106; held in a uint8_t */
 enum {
     CARRY_ASSIST_GAIT_DISABLED = 0,
     CARRY_ASSIST_GAIT_DOUBLE_STANCE = 1,
@@ -115,15 +115,17 @@ typedef enum {
     CARRY_ASSIST_PARAM_FSR_OFF = 7,
     CARRY_ASSIST_PARAM_FSR2_ON = 8,
     CARRY_ASSIST_PARAM_FSR2_OFF = 9,
-    CARRY_ASSIST_PARAM_HIP_SIGN = 10,
-    CARRY_ASSIST_PARAM_STANCE_CROSS = 11,
-    CARRY_ASSIST_PARAM_PEAK_MIN = 12,
-    CARRY_ASSIST_PARAM_HIP_LP_MS = 13,
-    CARRY_ASSIST_PARAM_DEBOUNCE_MS = 14,
-    CARRY_ASSIST_PARAM_RAMP = 15,
-    CARRY_ASSIST_PARAM_RAMP_ON_MS = 16,
-    CARRY_ASSIST_PARAM_RAMP_OFF_MS = 17,
-    CARRY_ASSIST_PARAM_COUNT = 18
+    CARRY_ASSIST_PARAM_FSR2_AVG_MS = 10,
+    CARRY_ASSIST_PARAM_FSR2_MIN = 11,
+    CARRY_ASSIST_PARAM_HIP_SIGN = 12,
+    CARRY_ASSIST_PARAM_STANCE_CROSS = 13,
+    CARRY_ASSIST_PARAM_PEAK_MIN = 14,
+    CARRY_ASSIST_PARAM_HIP_LP_MS = 15,
+    CARRY_ASSIST_PARAM_DEBOUNCE_MS = 16,
+    CARRY_ASSIST_PARAM_RAMP = 17,
+    CARRY_ASSIST_PARAM_RAMP_ON_MS = 18,
+    CARRY_ASSIST_PARAM_RAMP_OFF_MS = 19,
+    CARRY_ASSIST_PARAM_COUNT = 20
 } carry_assist_param_id;
 
 /* A ramped output: a new target starts from the current value and is reached in n ticks. */
@@ -172,21 +174,24 @@ typedef struct {
     float k_swing; /* [0, 1], spec/carry_assist.yaml:24 */
     float fsr_on; /* [0, 1000], spec/carry_assist.yaml:25 */
     float fsr_off; /* [0, 1000], spec/carry_assist.yaml:26 */
-    float fsr2_on; /* [0, 1000], spec/carry_assist.yaml:27 */
-    float fsr2_off; /* [0, 1000], spec/carry_assist.yaml:28 */
-    float peak_min; /* [0, 500], spec/carry_assist.yaml:31 */
-    float hip_lp_ms; /* [0, 200], spec/carry_assist.yaml:32 */
-    float debounce_ms; /* [0, 500], spec/carry_assist.yaml:33 */
-    float ramp_on_ms; /* [0, 500], spec/carry_assist.yaml:35 */
-    float ramp_off_ms; /* [0, 500], spec/carry_assist.yaml:36 */
+    float fsr2_on; /* [0, 2], spec/carry_assist.yaml:27 */
+    float fsr2_off; /* [0, 2], spec/carry_assist.yaml:28 */
+    float fsr2_avg_ms; /* [100, 10000], spec/carry_assist.yaml:29 */
+    float fsr2_min; /* [0, 1000], spec/carry_assist.yaml:30 */
+    float peak_min; /* [0, 500], spec/carry_assist.yaml:33 */
+    float hip_lp_ms; /* [0, 200], spec/carry_assist.yaml:34 */
+    float debounce_ms; /* [0, 500], spec/carry_assist.yaml:35 */
+    float ramp_on_ms; /* [0, 500], spec/carry_assist.yaml:37 */
+    float ramp_off_ms; /* [0, 500], spec/carry_assist.yaml:38 */
     uint32_t debounce_ms__ticks; /* derived: ceil(debounce_ms * rate / 1000) */
     uint32_t ramp_on_ms__ticks; /* derived: ceil(ramp_on_ms * rate / 1000) */
     uint32_t ramp_off_ms__ticks; /* derived: ceil(ramp_off_ms * rate / 1000) */
+    float fsr2_avg_ms__alpha; /* derived: low-pass coefficient dt / (fsr2_avg_ms + dt) */
     float hip_lp_ms__alpha; /* derived: low-pass coefficient dt / (hip_lp_ms + dt) */
     uint8_t framework; /* enum foot_sensors, foot_sensors_2, actuators_velocity, spec/carry_assist.yaml:19 */
-    uint8_t hip_sign; /* enum flexion_positive, extension_positive, spec/carry_assist.yaml:29 */
-    uint8_t stance_cross; /* enum upward, downward, spec/carry_assist.yaml:30 */
-    uint8_t ramp; /* enum none, linear, smoothstep, minjerk, cosine, spec/carry_assist.yaml:34 */
+    uint8_t hip_sign; /* enum flexion_positive, extension_positive, spec/carry_assist.yaml:31 */
+    uint8_t stance_cross; /* enum upward, downward, spec/carry_assist.yaml:32 */
+    uint8_t ramp; /* enum none, linear, smoothstep, minjerk, cosine, spec/carry_assist.yaml:36 */
 } carry_assist_params;
 
 /* Everything kept between ticks. */
@@ -197,6 +202,10 @@ typedef struct {
     float prev_hv_l; /* last tick's value */
     float prev2_hv_l; /* last tick's value */
     float prev2_hv_r; /* last tick's value */
+    float lp_mean2_l; /* low-pass filter output */
+    float lp_mean2_l_1; /* low-pass filter output */
+    float lp_mean2_r; /* low-pass filter output */
+    float lp_mean2_r_3; /* low-pass filter output */
     float lp_hv_l; /* low-pass filter output */
     float lp_hv_r; /* low-pass filter output */
     carry_assist_ramp ramp_k_l; /* ramp of output k_l */
@@ -209,10 +218,10 @@ typedef struct {
 
 /* Computed each tick from the post-transition states; always finite and within range. */
 typedef struct {
-    float k_l; /* [0, 1], safe 0, spec/carry_assist.yaml:115: ramped allocation factor, left */
-    float k_r; /* [0, 1], safe 0, spec/carry_assist.yaml:116: ramped allocation factor, right */
-    float tau_l; /* [0, 40], safe 0, spec/carry_assist.yaml:117: left hip torque command */
-    float tau_r; /* [0, 40], safe 0, spec/carry_assist.yaml:118: right hip torque command */
+    float k_l; /* [0, 1], safe 0, spec/carry_assist.yaml:125: ramped allocation factor, left */
+    float k_r; /* [0, 1], safe 0, spec/carry_assist.yaml:126: ramped allocation factor, right */
+    float tau_l; /* [0, 40], safe 0, spec/carry_assist.yaml:127: left hip torque command */
+    float tau_r; /* [0, 40], safe 0, spec/carry_assist.yaml:128: right hip torque command */
     uint32_t violated__[1]; /* bit k: invariant k does not hold after this tick */
 } carry_assist_outputs;
 

@@ -111,7 +111,17 @@ def test_two_sensor_variant_reads_heel_and_metatarsal_only(default_spec: ir.Spec
     w.fsr_l[10:, 6] = 0.0  # metatarsal sensor
     assert states(w.run(default_spec, framework="foot_sensors_2"), "leg_l")[10] == "swing"
     assert states(w.run(default_spec, framework="foot_sensors"), "leg_l")[10] == "stance"
-    w.fsr_l[30:, 6] = 120.0  # above fsr2_on = 100 N
+    # The thresholds follow the foot's mean load (fsr2_avg_ms 1000: alpha = 10 / 1010 per stage),
+    # 200 N over ticks 0-9 then 0: at tick 30 it is ~196 N, so stance needs fsr2_on 0.4 of it, ~78 N.
+    w.fsr_l[30:, 6] = 90.0
+    assert states(w.run(default_spec, framework="foot_sensors_2"), "leg_l")[30] == "stance"
+    w.fsr_l[30:, 6] = 70.0
+    assert states(w.run(default_spec, framework="foot_sensors_2"), "leg_l")[30] == "swing"
+    # Ten times the load, ten times the threshold: 700 N is not enough, 900 N is.
+    w.fsr_l[:10, :] = 1000.0
+    w.fsr_l[30:, 6] = 700.0
+    assert states(w.run(default_spec, framework="foot_sensors_2"), "leg_l")[30] == "swing"
+    w.fsr_l[30:, 6] = 900.0
     assert states(w.run(default_spec, framework="foot_sensors_2"), "leg_l")[30] == "stance"
 
 

@@ -13,7 +13,7 @@ import numpy as np
 
 GENERATOR_FORMAT = 1
 SPEC_NAME = "carry_assist"
-SPEC_HASH = "9725078aa2a527532375145e8269fda17f2dbaed4443b2bfe4cb761838c11a19"
+SPEC_HASH = "94427e12794c81b4b8c9e22dc218a31dd5a3cc1f15166bcb9046f42aaaef9356"
 RATE_HZ = 100.0
 R = np.float32
 REAL = "float32"
@@ -38,8 +38,10 @@ PARAMS = (
     ("k_swing", "real", 0.0, 0.0, 1.0, ()),
     ("fsr_on", "real", 110.0, 0.0, 1000.0, ()),
     ("fsr_off", "real", 100.0, 0.0, 1000.0, ()),
-    ("fsr2_on", "real", 100.0, 0.0, 1000.0, ()),
-    ("fsr2_off", "real", 40.0, 0.0, 1000.0, ()),
+    ("fsr2_on", "real", 0.4, 0.0, 2.0, ()),
+    ("fsr2_off", "real", 0.2, 0.0, 2.0, ()),
+    ("fsr2_avg_ms", "real", 1000.0, 100.0, 10000.0, ()),
+    ("fsr2_min", "real", 10.0, 0.0, 1000.0, ()),
     ("hip_sign", "enum", 0.0, 0, 1, ('flexion_positive', 'extension_positive')),
     ("stance_cross", "enum", 0.0, 0, 1, ('upward', 'downward')),
     ("peak_min", "real", 90.0, 0.0, 500.0, ()),
@@ -139,22 +141,25 @@ class Params:
         self.k_swing = R(0.0)  # spec/carry_assist.yaml:24
         self.fsr_on = R(110.0)  # spec/carry_assist.yaml:25
         self.fsr_off = R(100.0)  # spec/carry_assist.yaml:26
-        self.fsr2_on = R(100.0)  # spec/carry_assist.yaml:27
-        self.fsr2_off = R(40.0)  # spec/carry_assist.yaml:28
-        self.hip_sign = 0  # flexion_positive, spec/carry_assist.yaml:29
-        self.stance_cross = 0  # upward, spec/carry_assist.yaml:30
-        self.peak_min = R(90.0)  # spec/carry_assist.yaml:31
-        self.hip_lp_ms = R(0.0)  # spec/carry_assist.yaml:32
-        self.debounce_ms = R(100.0)  # spec/carry_assist.yaml:33
-        self.ramp = 0  # none, spec/carry_assist.yaml:34
-        self.ramp_on_ms = R(0.0)  # spec/carry_assist.yaml:35
-        self.ramp_off_ms = R(0.0)  # spec/carry_assist.yaml:36
+        self.fsr2_on = R(0.4)  # spec/carry_assist.yaml:27
+        self.fsr2_off = R(0.2)  # spec/carry_assist.yaml:28
+        self.fsr2_avg_ms = R(1000.0)  # spec/carry_assist.yaml:29
+        self.fsr2_min = R(10.0)  # spec/carry_assist.yaml:30
+        self.hip_sign = 0  # flexion_positive, spec/carry_assist.yaml:31
+        self.stance_cross = 0  # upward, spec/carry_assist.yaml:32
+        self.peak_min = R(90.0)  # spec/carry_assist.yaml:33
+        self.hip_lp_ms = R(0.0)  # spec/carry_assist.yaml:34
+        self.debounce_ms = R(100.0)  # spec/carry_assist.yaml:35
+        self.ramp = 0  # none, spec/carry_assist.yaml:36
+        self.ramp_on_ms = R(0.0)  # spec/carry_assist.yaml:37
+        self.ramp_off_ms = R(0.0)  # spec/carry_assist.yaml:38
         self._derive()
 
     def _derive(self) -> None:
         self.debounce_ms__ticks = _ms_to_ticks(float(self.debounce_ms))
         self.ramp_on_ms__ticks = _ms_to_ticks(float(self.ramp_on_ms))
         self.ramp_off_ms__ticks = _ms_to_ticks(float(self.ramp_off_ms))
+        self.fsr2_avg_ms__alpha = R(_alpha(float(self.fsr2_avg_ms)))
         self.hip_lp_ms__alpha = R(_alpha(float(self.hip_lp_ms)))
 
     def set(self, name: str, value: Any) -> None:
@@ -190,7 +195,7 @@ class State:
         self.leg_r__ticks = 0
         self.gait = 0  # disabled
         self.prev = [C_0, C_0, C_0, C_0]
-        self.lp = [C_0, C_0]
+        self.lp = [C_0, C_0, C_0, C_0, C_0, C_0]
         self.ramp_y = [C_0, C_0]
         self.ramp_start = [C_0, C_0]
         self.ramp_target = [C_0, C_0]
@@ -215,136 +220,156 @@ def step(s: State, p: Params, inp: Mapping[str, Any]) -> dict[str, Any]:
     in_enable = bool(inp["enable"])  # spec/carry_assist.yaml:16
     ok_enable = inp["enable_age_ms"] <= 100.0
     # signals, in declared order
-    sig_fs2 = p.framework == 1  # spec/carry_assist.yaml:42
-    sig_av = p.framework == 2  # spec/carry_assist.yaml:43
-    sig_back_l = in_fsr_l[0] if sig_fs2 else in_fsr_l[0] + in_fsr_l[1] + in_fsr_l[2] + in_fsr_l[3]  # spec/carry_assist.yaml:44
-    sig_front_l = in_fsr_l[6] if sig_fs2 else in_fsr_l[4] + in_fsr_l[5] + in_fsr_l[6] + in_fsr_l[7]  # spec/carry_assist.yaml:45
-    sig_back_r = in_fsr_r[0] if sig_fs2 else in_fsr_r[0] + in_fsr_r[1] + in_fsr_r[2] + in_fsr_r[3]  # spec/carry_assist.yaml:46
-    sig_front_r = in_fsr_r[6] if sig_fs2 else in_fsr_r[4] + in_fsr_r[5] + in_fsr_r[6] + in_fsr_r[7]  # spec/carry_assist.yaml:47
-    sig_f_on = p.fsr2_on if sig_fs2 else p.fsr_on  # spec/carry_assist.yaml:48
-    sig_f_off = p.fsr2_off if sig_fs2 else p.fsr_off  # spec/carry_assist.yaml:49
-    sig_load_l = sig_back_l > sig_f_on or sig_front_l > sig_f_on  # spec/carry_assist.yaml:54
-    sig_unload_l = sig_back_l + sig_front_l < sig_f_off  # spec/carry_assist.yaml:55
-    sig_load_r = sig_back_r > sig_f_on or sig_front_r > sig_f_on  # spec/carry_assist.yaml:56
-    sig_unload_r = sig_back_r + sig_front_r < sig_f_off  # spec/carry_assist.yaml:57
-    sig_sgn = C_1 if p.hip_sign == 0 else C_M1  # spec/carry_assist.yaml:59
-    x = sig_sgn * in_hip_vel_l  # lowpass(), spec/carry_assist.yaml:60
+    sig_fs2 = p.framework == 1  # spec/carry_assist.yaml:45
+    sig_av = p.framework == 2  # spec/carry_assist.yaml:46
+    sig_back_l = in_fsr_l[0] if sig_fs2 else in_fsr_l[0] + in_fsr_l[1] + in_fsr_l[2] + in_fsr_l[3]  # spec/carry_assist.yaml:47
+    sig_front_l = in_fsr_l[6] if sig_fs2 else in_fsr_l[4] + in_fsr_l[5] + in_fsr_l[6] + in_fsr_l[7]  # spec/carry_assist.yaml:48
+    sig_back_r = in_fsr_r[0] if sig_fs2 else in_fsr_r[0] + in_fsr_r[1] + in_fsr_r[2] + in_fsr_r[3]  # spec/carry_assist.yaml:49
+    sig_front_r = in_fsr_r[6] if sig_fs2 else in_fsr_r[4] + in_fsr_r[5] + in_fsr_r[6] + in_fsr_r[7]  # spec/carry_assist.yaml:50
+    x = in_fsr_l[0] + in_fsr_l[6]  # lowpass(), spec/carry_assist.yaml:54
     y = s.lp[0]
-    lp0 = x if (first or not (y - y == 0)) else y + p.hip_lp_ms__alpha * (x - y)
+    lp0 = x if (first or not (y - y == 0)) else y + p.fsr2_avg_ms__alpha * (x - y)
     s.lp[0] = lp0
-    sig_hv_l = lp0  # spec/carry_assist.yaml:60
-    x = sig_sgn * in_hip_vel_r  # lowpass(), spec/carry_assist.yaml:61
+    x = lp0  # lowpass(), spec/carry_assist.yaml:54
     y = s.lp[1]
-    lp1 = x if (first or not (y - y == 0)) else y + p.hip_lp_ms__alpha * (x - y)
+    lp1 = x if (first or not (y - y == 0)) else y + p.fsr2_avg_ms__alpha * (x - y)
     s.lp[1] = lp1
-    sig_hv_r = lp1  # spec/carry_assist.yaml:61
-    new = sig_hv_r  # prev(), spec/carry_assist.yaml:63
+    sig_mean2_l = lp1  # spec/carry_assist.yaml:54
+    x = in_fsr_r[0] + in_fsr_r[6]  # lowpass(), spec/carry_assist.yaml:55
+    y = s.lp[2]
+    lp2 = x if (first or not (y - y == 0)) else y + p.fsr2_avg_ms__alpha * (x - y)
+    s.lp[2] = lp2
+    x = lp2  # lowpass(), spec/carry_assist.yaml:55
+    y = s.lp[3]
+    lp3 = x if (first or not (y - y == 0)) else y + p.fsr2_avg_ms__alpha * (x - y)
+    s.lp[3] = lp3
+    sig_mean2_r = lp3  # spec/carry_assist.yaml:55
+    sig_f_on_l = _max(p.fsr2_on * sig_mean2_l, p.fsr2_min) if sig_fs2 else p.fsr_on  # spec/carry_assist.yaml:56
+    sig_f_off_l = _max(p.fsr2_off * sig_mean2_l, p.fsr2_min) if sig_fs2 else p.fsr_off  # spec/carry_assist.yaml:57
+    sig_f_on_r = _max(p.fsr2_on * sig_mean2_r, p.fsr2_min) if sig_fs2 else p.fsr_on  # spec/carry_assist.yaml:58
+    sig_f_off_r = _max(p.fsr2_off * sig_mean2_r, p.fsr2_min) if sig_fs2 else p.fsr_off  # spec/carry_assist.yaml:59
+    sig_load_l = sig_back_l > sig_f_on_l or sig_front_l > sig_f_on_l  # spec/carry_assist.yaml:64
+    sig_unload_l = sig_back_l + sig_front_l < sig_f_off_l  # spec/carry_assist.yaml:65
+    sig_load_r = sig_back_r > sig_f_on_r or sig_front_r > sig_f_on_r  # spec/carry_assist.yaml:66
+    sig_unload_r = sig_back_r + sig_front_r < sig_f_off_r  # spec/carry_assist.yaml:67
+    sig_sgn = C_1 if p.hip_sign == 0 else C_M1  # spec/carry_assist.yaml:69
+    x = sig_sgn * in_hip_vel_l  # lowpass(), spec/carry_assist.yaml:70
+    y = s.lp[4]
+    lp4 = x if (first or not (y - y == 0)) else y + p.hip_lp_ms__alpha * (x - y)
+    s.lp[4] = lp4
+    sig_hv_l = lp4  # spec/carry_assist.yaml:70
+    x = sig_sgn * in_hip_vel_r  # lowpass(), spec/carry_assist.yaml:71
+    y = s.lp[5]
+    lp5 = x if (first or not (y - y == 0)) else y + p.hip_lp_ms__alpha * (x - y)
+    s.lp[5] = lp5
+    sig_hv_r = lp5  # spec/carry_assist.yaml:71
+    new = sig_hv_r  # prev(), spec/carry_assist.yaml:73
     prev0 = new if first else s.prev[0]
     s.prev[0] = new
-    sig_cross_l = prev0 < C_0 and sig_hv_r >= C_0 if p.stance_cross == 0 else prev0 > C_0 and sig_hv_r <= C_0  # spec/carry_assist.yaml:63
-    new = sig_hv_l  # prev(), spec/carry_assist.yaml:64
+    sig_cross_l = prev0 < C_0 and sig_hv_r >= C_0 if p.stance_cross == 0 else prev0 > C_0 and sig_hv_r <= C_0  # spec/carry_assist.yaml:73
+    new = sig_hv_l  # prev(), spec/carry_assist.yaml:74
     prev1 = new if first else s.prev[1]
     s.prev[1] = new
-    sig_cross_r = prev1 < C_0 and sig_hv_l >= C_0 if p.stance_cross == 0 else prev1 > C_0 and sig_hv_l <= C_0  # spec/carry_assist.yaml:64
-    new = prev1  # prev(), spec/carry_assist.yaml:66
+    sig_cross_r = prev1 < C_0 and sig_hv_l >= C_0 if p.stance_cross == 0 else prev1 > C_0 and sig_hv_l <= C_0  # spec/carry_assist.yaml:74
+    new = prev1  # prev(), spec/carry_assist.yaml:76
     prev2 = new if first else s.prev[2]
     s.prev[2] = new
-    sig_peak_l = prev1 >= p.peak_min and prev1 > prev2 and sig_hv_l <= prev1  # spec/carry_assist.yaml:66
-    new = prev0  # prev(), spec/carry_assist.yaml:67
+    sig_peak_l = prev1 >= p.peak_min and prev1 > prev2 and sig_hv_l <= prev1  # spec/carry_assist.yaml:76
+    new = prev0  # prev(), spec/carry_assist.yaml:77
     prev3 = new if first else s.prev[3]
     s.prev[3] = new
-    sig_peak_r = prev0 >= p.peak_min and prev0 > prev3 and sig_hv_r <= prev0  # spec/carry_assist.yaml:67
-    sig_feet_ok = ok_fsr_l and ok_fsr_r  # spec/carry_assist.yaml:68
-    sig_hips_ok = ok_hip_vel_l and ok_hip_vel_r  # spec/carry_assist.yaml:69
-    sig_sensors_ok = ok_emg and ok_enable and (sig_hips_ok if sig_av else sig_feet_ok)  # spec/carry_assist.yaml:70
-    sig_tau_exo = p.k_myo * _clamp(in_emg / p.emg_max, C_0, C_1)  # spec/carry_assist.yaml:71
-    # machine leg_l, spec/carry_assist.yaml:74
+    sig_peak_r = prev0 >= p.peak_min and prev0 > prev3 and sig_hv_r <= prev0  # spec/carry_assist.yaml:77
+    sig_feet_ok = ok_fsr_l and ok_fsr_r  # spec/carry_assist.yaml:78
+    sig_hips_ok = ok_hip_vel_l and ok_hip_vel_r  # spec/carry_assist.yaml:79
+    sig_sensors_ok = ok_emg and ok_enable and (sig_hips_ok if sig_av else sig_feet_ok)  # spec/carry_assist.yaml:80
+    sig_tau_exo = p.k_myo * _clamp(in_emg / p.emg_max, C_0, C_1)  # spec/carry_assist.yaml:81
+    # machine leg_l, spec/carry_assist.yaml:84
     st_leg_l = s.leg_l
     t = s.leg_l__ticks
     t = t + 1 if t < U32_MAX else t
     if st_leg_l == 0:  # stance
-        if t >= p.debounce_ms__ticks and not sig_av and sig_unload_l:  # -> swing, spec/carry_assist.yaml:82: not av and unload_l
+        if t >= p.debounce_ms__ticks and not sig_av and sig_unload_l:  # -> swing, spec/carry_assist.yaml:92: not av and unload_l
             st_leg_l = 1
             t = 0
-        elif t >= p.debounce_ms__ticks and sig_av and sig_peak_l:  # -> swing, spec/carry_assist.yaml:84: av and peak_l
+        elif t >= p.debounce_ms__ticks and sig_av and sig_peak_l:  # -> swing, spec/carry_assist.yaml:94: av and peak_l
             st_leg_l = 1
             t = 0
     elif st_leg_l == 1:  # swing
-        if t >= p.debounce_ms__ticks and not sig_av and sig_load_l:  # -> stance, spec/carry_assist.yaml:81: not av and load_l
+        if t >= p.debounce_ms__ticks and not sig_av and sig_load_l:  # -> stance, spec/carry_assist.yaml:91: not av and load_l
             st_leg_l = 0
             t = 0
-        elif t >= p.debounce_ms__ticks and sig_av and sig_cross_l:  # -> stance, spec/carry_assist.yaml:83: av and cross_l
+        elif t >= p.debounce_ms__ticks and sig_av and sig_cross_l:  # -> stance, spec/carry_assist.yaml:93: av and cross_l
             st_leg_l = 0
             t = 0
     s.leg_l = st_leg_l
     s.leg_l__ticks = t
-    # machine leg_r, spec/carry_assist.yaml:85
+    # machine leg_r, spec/carry_assist.yaml:95
     st_leg_r = s.leg_r
     t = s.leg_r__ticks
     t = t + 1 if t < U32_MAX else t
     if st_leg_r == 0:  # stance
-        if t >= p.debounce_ms__ticks and not sig_av and sig_unload_r:  # -> swing, spec/carry_assist.yaml:93: not av and unload_r
+        if t >= p.debounce_ms__ticks and not sig_av and sig_unload_r:  # -> swing, spec/carry_assist.yaml:103: not av and unload_r
             st_leg_r = 1
             t = 0
-        elif t >= p.debounce_ms__ticks and sig_av and sig_peak_r:  # -> swing, spec/carry_assist.yaml:95: av and peak_r
+        elif t >= p.debounce_ms__ticks and sig_av and sig_peak_r:  # -> swing, spec/carry_assist.yaml:105: av and peak_r
             st_leg_r = 1
             t = 0
     elif st_leg_r == 1:  # swing
-        if t >= p.debounce_ms__ticks and not sig_av and sig_load_r:  # -> stance, spec/carry_assist.yaml:92: not av and load_r
+        if t >= p.debounce_ms__ticks and not sig_av and sig_load_r:  # -> stance, spec/carry_assist.yaml:102: not av and load_r
             st_leg_r = 0
             t = 0
-        elif t >= p.debounce_ms__ticks and sig_av and sig_cross_r:  # -> stance, spec/carry_assist.yaml:94: av and cross_r
+        elif t >= p.debounce_ms__ticks and sig_av and sig_cross_r:  # -> stance, spec/carry_assist.yaml:104: av and cross_r
             st_leg_r = 0
             t = 0
     s.leg_r = st_leg_r
     s.leg_r__ticks = t
-    # machine gait, spec/carry_assist.yaml:96
+    # machine gait, spec/carry_assist.yaml:106
     st_gait = s.gait
     if st_gait == 0:  # disabled
-        if not sig_sensors_ok:  # -> fault, spec/carry_assist.yaml:107: not sensors_ok
+        if not sig_sensors_ok:  # -> fault, spec/carry_assist.yaml:117: not sensors_ok
             st_gait = 4
-        elif in_enable and st_leg_l == 0 and st_leg_r == 0:  # -> double_stance, spec/carry_assist.yaml:110: enable and leg_l.stance and leg_r.stance
+        elif in_enable and st_leg_l == 0 and st_leg_r == 0:  # -> double_stance, spec/carry_assist.yaml:120: enable and leg_l.stance and leg_r.stance
             st_gait = 1
-        elif in_enable and st_leg_l == 0 and st_leg_r == 1:  # -> single_stance_l, spec/carry_assist.yaml:111: enable and leg_l.stance and leg_r.swing
+        elif in_enable and st_leg_l == 0 and st_leg_r == 1:  # -> single_stance_l, spec/carry_assist.yaml:121: enable and leg_l.stance and leg_r.swing
             st_gait = 2
-        elif in_enable and st_leg_r == 0 and st_leg_l == 1:  # -> single_stance_r, spec/carry_assist.yaml:112: enable and leg_r.stance and leg_l.swing
+        elif in_enable and st_leg_r == 0 and st_leg_l == 1:  # -> single_stance_r, spec/carry_assist.yaml:122: enable and leg_r.stance and leg_l.swing
             st_gait = 3
     elif st_gait == 1:  # double_stance
-        if not sig_sensors_ok:  # -> fault, spec/carry_assist.yaml:107: not sensors_ok
+        if not sig_sensors_ok:  # -> fault, spec/carry_assist.yaml:117: not sensors_ok
             st_gait = 4
-        elif not in_enable:  # -> disabled, spec/carry_assist.yaml:109: not enable
+        elif not in_enable:  # -> disabled, spec/carry_assist.yaml:119: not enable
             st_gait = 0
-        elif in_enable and st_leg_l == 0 and st_leg_r == 1:  # -> single_stance_l, spec/carry_assist.yaml:111: enable and leg_l.stance and leg_r.swing
+        elif in_enable and st_leg_l == 0 and st_leg_r == 1:  # -> single_stance_l, spec/carry_assist.yaml:121: enable and leg_l.stance and leg_r.swing
             st_gait = 2
-        elif in_enable and st_leg_r == 0 and st_leg_l == 1:  # -> single_stance_r, spec/carry_assist.yaml:112: enable and leg_r.stance and leg_l.swing
+        elif in_enable and st_leg_r == 0 and st_leg_l == 1:  # -> single_stance_r, spec/carry_assist.yaml:122: enable and leg_r.stance and leg_l.swing
             st_gait = 3
     elif st_gait == 2:  # single_stance_l
-        if not sig_sensors_ok:  # -> fault, spec/carry_assist.yaml:107: not sensors_ok
+        if not sig_sensors_ok:  # -> fault, spec/carry_assist.yaml:117: not sensors_ok
             st_gait = 4
-        elif not in_enable:  # -> disabled, spec/carry_assist.yaml:109: not enable
+        elif not in_enable:  # -> disabled, spec/carry_assist.yaml:119: not enable
             st_gait = 0
-        elif in_enable and st_leg_l == 0 and st_leg_r == 0:  # -> double_stance, spec/carry_assist.yaml:110: enable and leg_l.stance and leg_r.stance
+        elif in_enable and st_leg_l == 0 and st_leg_r == 0:  # -> double_stance, spec/carry_assist.yaml:120: enable and leg_l.stance and leg_r.stance
             st_gait = 1
-        elif in_enable and st_leg_r == 0 and st_leg_l == 1:  # -> single_stance_r, spec/carry_assist.yaml:112: enable and leg_r.stance and leg_l.swing
+        elif in_enable and st_leg_r == 0 and st_leg_l == 1:  # -> single_stance_r, spec/carry_assist.yaml:122: enable and leg_r.stance and leg_l.swing
             st_gait = 3
     elif st_gait == 3:  # single_stance_r
-        if not sig_sensors_ok:  # -> fault, spec/carry_assist.yaml:107: not sensors_ok
+        if not sig_sensors_ok:  # -> fault, spec/carry_assist.yaml:117: not sensors_ok
             st_gait = 4
-        elif not in_enable:  # -> disabled, spec/carry_assist.yaml:109: not enable
+        elif not in_enable:  # -> disabled, spec/carry_assist.yaml:119: not enable
             st_gait = 0
-        elif in_enable and st_leg_l == 0 and st_leg_r == 0:  # -> double_stance, spec/carry_assist.yaml:110: enable and leg_l.stance and leg_r.stance
+        elif in_enable and st_leg_l == 0 and st_leg_r == 0:  # -> double_stance, spec/carry_assist.yaml:120: enable and leg_l.stance and leg_r.stance
             st_gait = 1
-        elif in_enable and st_leg_l == 0 and st_leg_r == 1:  # -> single_stance_l, spec/carry_assist.yaml:111: enable and leg_l.stance and leg_r.swing
+        elif in_enable and st_leg_l == 0 and st_leg_r == 1:  # -> single_stance_l, spec/carry_assist.yaml:121: enable and leg_l.stance and leg_r.swing
             st_gait = 2
     elif st_gait == 4:  # fault
-        if sig_sensors_ok and not in_enable:  # -> disabled, spec/carry_assist.yaml:108: sensors_ok and not enable
+        if sig_sensors_ok and not in_enable:  # -> disabled, spec/carry_assist.yaml:118: sensors_ok and not enable
             st_gait = 0
     s.gait = st_gait
     out_gait_k_l = C_0 if st_gait == 0 else p.k_double if st_gait == 1 else p.k_single if st_gait == 2 else p.k_swing if st_gait == 3 else C_0
     out_gait_k_r = C_0 if st_gait == 0 else p.k_double if st_gait == 1 else p.k_swing if st_gait == 2 else p.k_single if st_gait == 3 else C_0
     # outputs, from the post-transition states
-    v = out_gait_k_l  # k_l, spec/carry_assist.yaml:115
-    # ramp, spec/carry_assist.yaml:115: a new target starts from the current value
+    v = out_gait_k_l  # k_l, spec/carry_assist.yaml:125
+    # ramp, spec/carry_assist.yaml:125: a new target starts from the current value
     if first:
         s.ramp_y[0] = s.ramp_start[0] = s.ramp_target[0] = v
     elif v != s.ramp_target[0]:
@@ -362,8 +387,8 @@ def step(s: State, p: Params, inp: Mapping[str, Any]) -> dict[str, Any]:
         s.ramp_y[0] = s.ramp_start[0] + (v - s.ramp_start[0]) * sh
     v = s.ramp_y[0]
     o_k_l = C_0 if not (v - v == 0) else (C_0 if v < C_0 else (C_1 if v > C_1 else v))
-    v = out_gait_k_r  # k_r, spec/carry_assist.yaml:116
-    # ramp, spec/carry_assist.yaml:116: a new target starts from the current value
+    v = out_gait_k_r  # k_r, spec/carry_assist.yaml:126
+    # ramp, spec/carry_assist.yaml:126: a new target starts from the current value
     if first:
         s.ramp_y[1] = s.ramp_start[1] = s.ramp_target[1] = v
     elif v != s.ramp_target[1]:
@@ -381,23 +406,23 @@ def step(s: State, p: Params, inp: Mapping[str, Any]) -> dict[str, Any]:
         s.ramp_y[1] = s.ramp_start[1] + (v - s.ramp_start[1]) * sh
     v = s.ramp_y[1]
     o_k_r = C_0 if not (v - v == 0) else (C_0 if v < C_0 else (C_1 if v > C_1 else v))
-    v = C_0 if st_gait == 4 else o_k_l * sig_tau_exo  # tau_l, spec/carry_assist.yaml:117
+    v = C_0 if st_gait == 4 else o_k_l * sig_tau_exo  # tau_l, spec/carry_assist.yaml:127
     o_tau_l = C_0 if not (v - v == 0) else (C_0 if v < C_0 else (C_40 if v > C_40 else v))
-    v = C_0 if st_gait == 4 else o_k_r * sig_tau_exo  # tau_r, spec/carry_assist.yaml:118
+    v = C_0 if st_gait == 4 else o_k_r * sig_tau_exo  # tau_r, spec/carry_assist.yaml:128
     o_tau_r = C_0 if not (v - v == 0) else (C_0 if v < C_0 else (C_40 if v > C_40 else v))
     s.started = True
     violated = []
-    if not (o_tau_l >= C_0 and o_tau_l <= p.k_myo and o_tau_r >= C_0 and o_tau_r <= p.k_myo):  # spec/carry_assist.yaml:121
+    if not (o_tau_l >= C_0 and o_tau_l <= p.k_myo and o_tau_r >= C_0 and o_tau_r <= p.k_myo):  # spec/carry_assist.yaml:131
         violated.append("torque_bounded")
-    if not (not st_gait == 4 or o_tau_l == C_0 and o_tau_r == C_0):  # spec/carry_assist.yaml:122
+    if not (not st_gait == 4 or o_tau_l == C_0 and o_tau_r == C_0):  # spec/carry_assist.yaml:132
         violated.append("fault_is_zero")
-    if not (not (st_gait == 0 and s.ramp_k[0] >= s.ramp_n[0] and s.ramp_k[1] >= s.ramp_n[1]) or o_tau_l == C_0 and o_tau_r == C_0):  # spec/carry_assist.yaml:123
+    if not (not (st_gait == 0 and s.ramp_k[0] >= s.ramp_n[0] and s.ramp_k[1] >= s.ramp_n[1]) or o_tau_l == C_0 and o_tau_r == C_0):  # spec/carry_assist.yaml:133
         violated.append("disabled_settles_to_zero")
-    if not (not (p.k_swing == C_0 and st_gait == 2 and s.ramp_k[1] >= s.ramp_n[1]) or o_tau_r == C_0):  # spec/carry_assist.yaml:124
+    if not (not (p.k_swing == C_0 and st_gait == 2 and s.ramp_k[1] >= s.ramp_n[1]) or o_tau_r == C_0):  # spec/carry_assist.yaml:134
         violated.append("swing_leg_free_r")
-    if not (not (p.k_swing == C_0 and st_gait == 3 and s.ramp_k[0] >= s.ramp_n[0]) or o_tau_l == C_0):  # spec/carry_assist.yaml:125
+    if not (not (p.k_swing == C_0 and st_gait == 3 and s.ramp_k[0] >= s.ramp_n[0]) or o_tau_l == C_0):  # spec/carry_assist.yaml:135
         violated.append("swing_leg_free_l")
-    if not (o_k_l >= C_0 and o_k_l <= C_1 and o_k_r >= C_0 and o_k_r <= C_1):  # spec/carry_assist.yaml:126
+    if not (o_k_l >= C_0 and o_k_l <= C_1 and o_k_r >= C_0 and o_k_r <= C_1):  # spec/carry_assist.yaml:136
         violated.append("factors_in_unit_range")
     return {
         "k_l": o_k_l,
