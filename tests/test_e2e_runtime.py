@@ -9,6 +9,7 @@ Faults are injected over the bus, each with the reaction the supervisor and the 
 
 from __future__ import annotations
 
+import signal
 import subprocess
 import sys
 import threading
@@ -342,3 +343,40 @@ def test_client_disconnect_is_a_transport_fault(rt100: Runtime, started: Any) ->
     after = [t for kind, t in events[lost_at:] if kind == "command"]
     assert after and all(t == 0.0 for t in after)
     assert "transport" in out
+
+
+# ---------------------------------------------------------------- the lab host runtime, in its own process
+
+
+def test_host_runtime_process_over_socketcand(rt100: Runtime, started: Any) -> None:
+    """`gaitspec run` in its own process against playback, both clients of a socketcand bus (the
+    C runtime in SYNC mode with no SYNC on the bus only forwards: it never ticks); SIGTERM makes
+    the host runtime send its safe state before it exits."""
+    hub = started(rt100)
+    channel = f"127.0.0.1:{hub.port}"
+    host = subprocess.Popen([sys.executable, "-m", "gaitspec.cli", "run", str(ROOT / "spec" / "carry_assist.yaml"),
+                             "--interface", "socketcand", "--channel", channel, "--tick", "timer"],
+                            cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        assert host.stdout is not None
+        assert "host runtime on socketcand" in host.stdout.readline()
+        trace = synthetic(rt100.spec, 2.0)
+        pb = play(rt100, hub, trace, None)
+        watcher = open_bus("socketcand", channel)
+        host.send_signal(signal.SIGTERM)
+        out, err = host.communicate(timeout=20)
+        seen = [m for m in iter(lambda: watcher.recv(0.5), None)]
+        watcher.shutdown()
+    finally:
+        if host.poll() is None:
+            host.kill()
+    assert host.returncode == 0, err
+    assert pb.stats.lost == 0 and pb.stats.expected > 0
+    assert max(s["gait_state"] for s in pb.statuses) >= 1  # it walked, not only stood disabled
+    b = rt100.binding
+    safe = [b.decode_frame(m.arbitration_id, bytes(m.data)) for m in seen]
+    statuses = [d.status for d in safe if d.kind == "status" and d.status is not None]
+    assert statuses and statuses[-1].fault_bits & BITS.shutdown
+    assert [t for d in safe if d.kind == "command" for t in d.torques.values()][-2:] == [0.0, 0.0]
+    assert "faults: shutdown" in out or "shutdown" in out
+    stop(hub)
