@@ -34,9 +34,11 @@ from .outfiles import check_output_dir, check_output_file, replacing, write_file
 
 def cmd_validate(args: argparse.Namespace) -> int:
     from .backends.c_model import generate_c
+    from .backends.python_model import generate_python
 
     spec = spec_of(args)
     generate_c(spec, cited(args.spec))  # the C backend's own refusals (C name clashes) count too
+    generate_python(spec, cited(args.spec))  # and the Python backend's
     n_tr = sum(len(m.transitions) for m in spec.machines)
     print(f"{args.spec}: ok: {spec.name}, {len(spec.inputs)} inputs, {len(spec.params)} parameters, "
           f"{len(spec.signals)} signals, {len(spec.machines)} machines ({n_tr} transitions), "

@@ -164,3 +164,42 @@ def test_a_bool_input_compared_with_a_bool_is_normalised_first() -> None:
       - {from: a, to: b, when: "e == (x > 0.5)"}""")
     source = generate_c(spec_from(text, "cmp.yaml"), "cmp.yaml")["cmp.c"]
     assert "in->e != 0u == " in source or "(in->e != 0u) == " in source, source
+
+
+_MODEL_NAMES = """gaitspec: 1
+name: shadow
+rate_hz: 100
+inputs:
+  x: {range: [0, 1], fresh_ms: 10}
+params:
+  thr: {range: [0, 1], default: 0.5}
+machines:
+  started:
+    initial: a
+    states: [a, b]
+    transitions:
+      - {from: a, to: b, when: "x > thr"}
+      - {from: b, to: a, when: "x < thr"}
+  lp: {initial: a, states: [a]}
+outputs:
+  y: {expr: "if started.b then x else 0", range: [0, 1]}
+"""
+
+
+def test_machines_named_like_the_models_own_state_run_in_both_backends() -> None:
+    """The reference model keeps its first-tick flag, slots and ramps under `_` names, which no
+    spec name can take: machines named `started` or `lp` once overwrote them."""
+    spec = spec_from(_MODEL_NAMES, "shadow.yaml")
+    trace = make_trace(spec, {"x": np.linspace(0.0, 1.0, 60)})
+    py, c = run_python(spec, trace), run_c(spec, trace)
+    assert first_difference(spec, py, c) is None
+    assert set(py.states["started"]) == {0, 1}
+
+
+def test_a_parameter_that_would_hide_the_models_setter_is_refused(tmp_path: Path,
+                                                                  capsys: pytest.CaptureFixture[str]) -> None:
+    path = tmp_path / "shadow.yaml"
+    path.write_text(_MODEL_NAMES.replace("thr", "set"))
+    assert main(["validate", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert f"{path}:7:3:" in err and "Params.set()" in err and "Traceback" not in err, err

@@ -23,6 +23,7 @@ from ..semantics import (
     signal_stateful,
     timed,
 )
+from .reserved import check_python_names
 
 _CMP = {"<", "<=", ">", ">=", "==", "!="}
 # Python precedence, higher binds tighter.
@@ -96,7 +97,7 @@ class _Emitter:
             return f"o_{e.output.name}", _ATOM
         if isinstance(e, ir.Settled):
             j = e.output.ramp_slot
-            return f"s.ramp_k[{j}] >= s.ramp_n[{j}]", _CMP_P
+            return f"s._ramp_k[{j}] >= s._ramp_n[{j}]", _CMP_P
         if isinstance(e, ir.Valid):
             return f"ok_{e.input.name}", _ATOM
         if isinstance(e, ir.Prev):
@@ -284,19 +285,19 @@ class _Emitter:
     def _state_class(self) -> list[str]:
         spec = self.spec
         nr = len(spec.ramped())
-        out = ["class State:", '    """Everything the model keeps between ticks."""', "", "    def __init__(self) -> None:", "        self.started = False"]
+        out = ["class State:", '    """Everything the model keeps between ticks."""', "", "    def __init__(self) -> None:", "        self._started = False"]
         for m in spec.machines:
             out.append(f"        self.{m.name} = {m.initial}  # {m.states[m.initial].name}")
             if timed(m):
                 out.append(f"        self.{m.name}__ticks = 0")
         zero = self.const(0.0)
-        out.append(f"        self.prev = [{', '.join(('False' if t is Ty.BOOL else zero) for t in spec.prev_slots)}]")
-        out.append(f"        self.lp = [{', '.join([zero] * spec.lowpass_slots)}]")
-        out.append(f"        self.ramp_y = [{', '.join([zero] * nr)}]")
-        out.append(f"        self.ramp_start = [{', '.join([zero] * nr)}]")
-        out.append(f"        self.ramp_target = [{', '.join([zero] * nr)}]")
-        out.append(f"        self.ramp_k = [{', '.join(['0'] * nr)}]")
-        out.append(f"        self.ramp_n = [{', '.join(['0'] * nr)}]")
+        out.append(f"        self._prev = [{', '.join(('False' if t is Ty.BOOL else zero) for t in spec.prev_slots)}]")
+        out.append(f"        self._lp = [{', '.join([zero] * spec.lowpass_slots)}]")
+        out.append(f"        self._ramp_y = [{', '.join([zero] * nr)}]")
+        out.append(f"        self._ramp_start = [{', '.join([zero] * nr)}]")
+        out.append(f"        self._ramp_target = [{', '.join([zero] * nr)}]")
+        out.append(f"        self._ramp_k = [{', '.join(['0'] * nr)}]")
+        out.append(f"        self._ramp_n = [{', '.join(['0'] * nr)}]")
         out += ["", ""]
         return out
 
@@ -310,7 +311,7 @@ class _Emitter:
         w("def step(s: State, p: Params, inp: Mapping[str, Any]) -> dict[str, Any]:")
         self.ind = 1
         w('"""One tick: sample inputs, signals, machines in order, then outputs (post-transition)."""')
-        w("first = not s.started")
+        w("first = not s._started")
         w("# inputs: value, then fresh (age within the deadline), finite and within range")
         for i in spec.inputs:
             age = f'inp["{i.name}_age_ms"] <= {i.fresh_ms!r}'
@@ -338,7 +339,7 @@ class _Emitter:
         w("# outputs, from the post-transition states")
         for o in spec.outputs:
             self._output(o)
-        w("s.started = True")
+        w("s._started = True")
         if spec.invariants:
             w("violated = []")
             for inv in spec.invariants:
@@ -360,16 +361,16 @@ class _Emitter:
         if isinstance(node, ir.Prev) and node.slot in self.live_prev:
             k = node.slot
             w(f"new = {self.expr(node.arg)}  # prev(), {self.cite(node.loc)}")
-            w(f"prev{k} = new if first else s.prev[{k}]")
-            w(f"s.prev[{k}] = new")
+            w(f"prev{k} = new if first else s._prev[{k}]")
+            w(f"s._prev[{k}] = new")
         elif isinstance(node, ir.LowPass) and node.slot in self.live_lp:
             k = node.slot
             tau = node.alpha.tau
             alpha = f"p.{tau.param.name}__alpha" if tau.param else self.const(lowpass_alpha(tau.ms or 0.0, self.spec.rate_hz))
             w(f"x = {self.expr(node.arg)}  # lowpass(), {self.cite(node.loc)}")
-            w(f"y = s.lp[{k}]")
+            w(f"y = s._lp[{k}]")
             w(f"lp{node.slot} = x if (first or not (y - y == 0)) else y + {alpha} * (x - y)")
-            w(f"s.lp[{k}] = lp{node.slot}")
+            w(f"s._lp[{k}] = lp{node.slot}")
 
     def _machine(self, m: ir.Machine) -> None:
         w = self.w
@@ -413,33 +414,33 @@ class _Emitter:
             r, j = o.ramp, o.ramp_slot
             w(f"# ramp, {self.cite(r.loc)}: a new target starts from the current value")
             w("if first:")
-            w(f"    s.ramp_y[{j}] = s.ramp_start[{j}] = s.ramp_target[{j}] = v")
-            w(f"elif v != s.ramp_target[{j}]:")
-            w(f"    s.ramp_start[{j}] = s.ramp_y[{j}]")
-            w(f"    s.ramp_target[{j}] = v")
-            w(f"    s.ramp_k[{j}] = 0")
+            w(f"    s._ramp_y[{j}] = s._ramp_start[{j}] = s._ramp_target[{j}] = v")
+            w(f"elif v != s._ramp_target[{j}]:")
+            w(f"    s._ramp_start[{j}] = s._ramp_y[{j}]")
+            w(f"    s._ramp_target[{j}] = v")
+            w(f"    s._ramp_k[{j}] = 0")
             members = shape_members(r)
             sel = f"p.{r.shape_param.name}" if r.shape_param else "0"
             none_idx = [i for i, sh in enumerate(members) if sh == "none"]
-            dur = f"({self.duration(r.on)} if v > s.ramp_start[{j}] else {self.duration(r.off)})"
+            dur = f"({self.duration(r.on)} if v > s._ramp_start[{j}] else {self.duration(r.off)})"
             if none_idx and len(members) == 1:
-                w(f"    s.ramp_n[{j}] = 0")
+                w(f"    s._ramp_n[{j}] = 0")
             elif none_idx:
-                w(f"    s.ramp_n[{j}] = 0 if {sel} == {none_idx[0]} else {dur}")
+                w(f"    s._ramp_n[{j}] = 0 if {sel} == {none_idx[0]} else {dur}")
             else:
-                w(f"    s.ramp_n[{j}] = {dur}")
-            w(f"if s.ramp_k[{j}] < s.ramp_n[{j}]:")
-            w(f"    s.ramp_k[{j}] += 1")
-            w(f"if s.ramp_k[{j}] >= s.ramp_n[{j}]:")
-            w(f"    s.ramp_y[{j}] = v")
+                w(f"    s._ramp_n[{j}] = {dur}")
+            w(f"if s._ramp_k[{j}] < s._ramp_n[{j}]:")
+            w(f"    s._ramp_k[{j}] += 1")
+            w(f"if s._ramp_k[{j}] >= s._ramp_n[{j}]:")
+            w(f"    s._ramp_y[{j}] = v")
             w("else:")
-            w(f"    x = R(s.ramp_k[{j}]) / R(s.ramp_n[{j}])")
+            w(f"    x = R(s._ramp_k[{j}]) / R(s._ramp_n[{j}])")
             if len(members) == 1:
                 w(f'    sh = _shape("{members[0]}", x)')
             else:
                 w(f"    sh = _shape({tuple(members)!r}[{sel}], x)")
-            w(f"    s.ramp_y[{j}] = s.ramp_start[{j}] + (v - s.ramp_start[{j}]) * sh")
-            w(f"v = s.ramp_y[{j}]")
+            w(f"    s._ramp_y[{j}] = s._ramp_start[{j}] + (v - s._ramp_start[{j}]) * sh")
+            w(f"v = s._ramp_y[{j}]")
         lo, hi, safe = self.const(o.lo), self.const(o.hi), self.const(o.safe)
         w(f"o_{o.name} = {safe} if not (v - v == 0) else ({lo} if v < {lo} else ({hi} if v > {hi} else v))")
 
@@ -507,6 +508,9 @@ class Controller:
 
 
 def generate_python(spec: ir.Spec, rel_file: str) -> str:
-    """The reference model module for `spec`; `rel_file` is the spec path cited in comments."""
+    """The reference model module for `spec`; `rel_file` is the spec path cited in comments.
+
+    Raises SpecError (located) for a name that would shadow a module or the model's API."""
+    check_python_names(spec)
     em = _Emitter(spec, rel_file)
     return em.module()

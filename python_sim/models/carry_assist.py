@@ -188,24 +188,24 @@ class State:
     """Everything the model keeps between ticks."""
 
     def __init__(self) -> None:
-        self.started = False
+        self._started = False
         self.leg_l = 0  # stance
         self.leg_l__ticks = 0
         self.leg_r = 0  # stance
         self.leg_r__ticks = 0
         self.gait = 0  # disabled
-        self.prev = [C_0, C_0, C_0, C_0]
-        self.lp = [C_0, C_0, C_0, C_0, C_0, C_0]
-        self.ramp_y = [C_0, C_0]
-        self.ramp_start = [C_0, C_0]
-        self.ramp_target = [C_0, C_0]
-        self.ramp_k = [0, 0]
-        self.ramp_n = [0, 0]
+        self._prev = [C_0, C_0, C_0, C_0]
+        self._lp = [C_0, C_0, C_0, C_0, C_0, C_0]
+        self._ramp_y = [C_0, C_0]
+        self._ramp_start = [C_0, C_0]
+        self._ramp_target = [C_0, C_0]
+        self._ramp_k = [0, 0]
+        self._ramp_n = [0, 0]
 
 
 def step(s: State, p: Params, inp: Mapping[str, Any]) -> dict[str, Any]:
     """One tick: sample inputs, signals, machines in order, then outputs (post-transition)."""
-    first = not s.started
+    first = not s._started
     # inputs: value, then fresh (age within the deadline), finite and within range
     in_fsr_l = np.asarray(inp["fsr_l"], dtype=R)  # spec/carry_assist.yaml:11
     ok_fsr_l = inp["fsr_l_age_ms"] <= 30.0 and bool(np.all((in_fsr_l >= C_0) & (in_fsr_l <= C_3000)))
@@ -227,22 +227,22 @@ def step(s: State, p: Params, inp: Mapping[str, Any]) -> dict[str, Any]:
     sig_back_r = in_fsr_r[0] if sig_fs2 else in_fsr_r[0] + in_fsr_r[1] + in_fsr_r[2] + in_fsr_r[3]  # spec/carry_assist.yaml:49
     sig_front_r = in_fsr_r[6] if sig_fs2 else in_fsr_r[4] + in_fsr_r[5] + in_fsr_r[6] + in_fsr_r[7]  # spec/carry_assist.yaml:50
     x = in_fsr_l[0] + in_fsr_l[6]  # lowpass(), spec/carry_assist.yaml:54
-    y = s.lp[0]
+    y = s._lp[0]
     lp0 = x if (first or not (y - y == 0)) else y + p.fsr2_avg_ms__alpha * (x - y)
-    s.lp[0] = lp0
+    s._lp[0] = lp0
     x = lp0  # lowpass(), spec/carry_assist.yaml:54
-    y = s.lp[1]
+    y = s._lp[1]
     lp1 = x if (first or not (y - y == 0)) else y + p.fsr2_avg_ms__alpha * (x - y)
-    s.lp[1] = lp1
+    s._lp[1] = lp1
     sig_mean2_l = lp1  # spec/carry_assist.yaml:54
     x = in_fsr_r[0] + in_fsr_r[6]  # lowpass(), spec/carry_assist.yaml:55
-    y = s.lp[2]
+    y = s._lp[2]
     lp2 = x if (first or not (y - y == 0)) else y + p.fsr2_avg_ms__alpha * (x - y)
-    s.lp[2] = lp2
+    s._lp[2] = lp2
     x = lp2  # lowpass(), spec/carry_assist.yaml:55
-    y = s.lp[3]
+    y = s._lp[3]
     lp3 = x if (first or not (y - y == 0)) else y + p.fsr2_avg_ms__alpha * (x - y)
-    s.lp[3] = lp3
+    s._lp[3] = lp3
     sig_mean2_r = lp3  # spec/carry_assist.yaml:55
     sig_f_on_l = _max(p.fsr2_on * sig_mean2_l, p.fsr2_min) if sig_fs2 else p.fsr_on  # spec/carry_assist.yaml:56
     sig_f_off_l = _max(p.fsr2_off * sig_mean2_l, p.fsr2_min) if sig_fs2 else p.fsr_off  # spec/carry_assist.yaml:57
@@ -254,30 +254,30 @@ def step(s: State, p: Params, inp: Mapping[str, Any]) -> dict[str, Any]:
     sig_unload_r = sig_back_r + sig_front_r < sig_f_off_r  # spec/carry_assist.yaml:67
     sig_sgn = C_1 if p.hip_sign == 0 else C_M1  # spec/carry_assist.yaml:69
     x = sig_sgn * in_hip_vel_l  # lowpass(), spec/carry_assist.yaml:70
-    y = s.lp[4]
+    y = s._lp[4]
     lp4 = x if (first or not (y - y == 0)) else y + p.hip_lp_ms__alpha * (x - y)
-    s.lp[4] = lp4
+    s._lp[4] = lp4
     sig_hv_l = lp4  # spec/carry_assist.yaml:70
     x = sig_sgn * in_hip_vel_r  # lowpass(), spec/carry_assist.yaml:71
-    y = s.lp[5]
+    y = s._lp[5]
     lp5 = x if (first or not (y - y == 0)) else y + p.hip_lp_ms__alpha * (x - y)
-    s.lp[5] = lp5
+    s._lp[5] = lp5
     sig_hv_r = lp5  # spec/carry_assist.yaml:71
     new = sig_hv_r  # prev(), spec/carry_assist.yaml:73
-    prev0 = new if first else s.prev[0]
-    s.prev[0] = new
+    prev0 = new if first else s._prev[0]
+    s._prev[0] = new
     sig_cross_l = prev0 < C_0 and sig_hv_r >= C_0 if p.stance_cross == 0 else prev0 > C_0 and sig_hv_r <= C_0  # spec/carry_assist.yaml:73
     new = sig_hv_l  # prev(), spec/carry_assist.yaml:74
-    prev1 = new if first else s.prev[1]
-    s.prev[1] = new
+    prev1 = new if first else s._prev[1]
+    s._prev[1] = new
     sig_cross_r = prev1 < C_0 and sig_hv_l >= C_0 if p.stance_cross == 0 else prev1 > C_0 and sig_hv_l <= C_0  # spec/carry_assist.yaml:74
     new = prev1  # prev(), spec/carry_assist.yaml:76
-    prev2 = new if first else s.prev[2]
-    s.prev[2] = new
+    prev2 = new if first else s._prev[2]
+    s._prev[2] = new
     sig_peak_l = prev1 >= p.peak_min and prev1 > prev2 and sig_hv_l <= prev1  # spec/carry_assist.yaml:76
     new = prev0  # prev(), spec/carry_assist.yaml:77
-    prev3 = new if first else s.prev[3]
-    s.prev[3] = new
+    prev3 = new if first else s._prev[3]
+    s._prev[3] = new
     sig_peak_r = prev0 >= p.peak_min and prev0 > prev3 and sig_hv_r <= prev0  # spec/carry_assist.yaml:77
     sig_feet_ok = ok_fsr_l and ok_fsr_r  # spec/carry_assist.yaml:78
     sig_hips_ok = ok_hip_vel_l and ok_hip_vel_r  # spec/carry_assist.yaml:79
@@ -371,56 +371,56 @@ def step(s: State, p: Params, inp: Mapping[str, Any]) -> dict[str, Any]:
     v = out_gait_k_l  # k_l, spec/carry_assist.yaml:125
     # ramp, spec/carry_assist.yaml:125: a new target starts from the current value
     if first:
-        s.ramp_y[0] = s.ramp_start[0] = s.ramp_target[0] = v
-    elif v != s.ramp_target[0]:
-        s.ramp_start[0] = s.ramp_y[0]
-        s.ramp_target[0] = v
-        s.ramp_k[0] = 0
-        s.ramp_n[0] = 0 if p.ramp == 0 else (p.ramp_on_ms__ticks if v > s.ramp_start[0] else p.ramp_off_ms__ticks)
-    if s.ramp_k[0] < s.ramp_n[0]:
-        s.ramp_k[0] += 1
-    if s.ramp_k[0] >= s.ramp_n[0]:
-        s.ramp_y[0] = v
+        s._ramp_y[0] = s._ramp_start[0] = s._ramp_target[0] = v
+    elif v != s._ramp_target[0]:
+        s._ramp_start[0] = s._ramp_y[0]
+        s._ramp_target[0] = v
+        s._ramp_k[0] = 0
+        s._ramp_n[0] = 0 if p.ramp == 0 else (p.ramp_on_ms__ticks if v > s._ramp_start[0] else p.ramp_off_ms__ticks)
+    if s._ramp_k[0] < s._ramp_n[0]:
+        s._ramp_k[0] += 1
+    if s._ramp_k[0] >= s._ramp_n[0]:
+        s._ramp_y[0] = v
     else:
-        x = R(s.ramp_k[0]) / R(s.ramp_n[0])
+        x = R(s._ramp_k[0]) / R(s._ramp_n[0])
         sh = _shape(('none', 'linear', 'smoothstep', 'minjerk', 'cosine')[p.ramp], x)
-        s.ramp_y[0] = s.ramp_start[0] + (v - s.ramp_start[0]) * sh
-    v = s.ramp_y[0]
+        s._ramp_y[0] = s._ramp_start[0] + (v - s._ramp_start[0]) * sh
+    v = s._ramp_y[0]
     o_k_l = C_0 if not (v - v == 0) else (C_0 if v < C_0 else (C_1 if v > C_1 else v))
     v = out_gait_k_r  # k_r, spec/carry_assist.yaml:126
     # ramp, spec/carry_assist.yaml:126: a new target starts from the current value
     if first:
-        s.ramp_y[1] = s.ramp_start[1] = s.ramp_target[1] = v
-    elif v != s.ramp_target[1]:
-        s.ramp_start[1] = s.ramp_y[1]
-        s.ramp_target[1] = v
-        s.ramp_k[1] = 0
-        s.ramp_n[1] = 0 if p.ramp == 0 else (p.ramp_on_ms__ticks if v > s.ramp_start[1] else p.ramp_off_ms__ticks)
-    if s.ramp_k[1] < s.ramp_n[1]:
-        s.ramp_k[1] += 1
-    if s.ramp_k[1] >= s.ramp_n[1]:
-        s.ramp_y[1] = v
+        s._ramp_y[1] = s._ramp_start[1] = s._ramp_target[1] = v
+    elif v != s._ramp_target[1]:
+        s._ramp_start[1] = s._ramp_y[1]
+        s._ramp_target[1] = v
+        s._ramp_k[1] = 0
+        s._ramp_n[1] = 0 if p.ramp == 0 else (p.ramp_on_ms__ticks if v > s._ramp_start[1] else p.ramp_off_ms__ticks)
+    if s._ramp_k[1] < s._ramp_n[1]:
+        s._ramp_k[1] += 1
+    if s._ramp_k[1] >= s._ramp_n[1]:
+        s._ramp_y[1] = v
     else:
-        x = R(s.ramp_k[1]) / R(s.ramp_n[1])
+        x = R(s._ramp_k[1]) / R(s._ramp_n[1])
         sh = _shape(('none', 'linear', 'smoothstep', 'minjerk', 'cosine')[p.ramp], x)
-        s.ramp_y[1] = s.ramp_start[1] + (v - s.ramp_start[1]) * sh
-    v = s.ramp_y[1]
+        s._ramp_y[1] = s._ramp_start[1] + (v - s._ramp_start[1]) * sh
+    v = s._ramp_y[1]
     o_k_r = C_0 if not (v - v == 0) else (C_0 if v < C_0 else (C_1 if v > C_1 else v))
     v = C_0 if st_gait == 4 else o_k_l * sig_tau_exo  # tau_l, spec/carry_assist.yaml:127
     o_tau_l = C_0 if not (v - v == 0) else (C_0 if v < C_0 else (C_40 if v > C_40 else v))
     v = C_0 if st_gait == 4 else o_k_r * sig_tau_exo  # tau_r, spec/carry_assist.yaml:128
     o_tau_r = C_0 if not (v - v == 0) else (C_0 if v < C_0 else (C_40 if v > C_40 else v))
-    s.started = True
+    s._started = True
     violated = []
     if not (o_tau_l >= C_0 and o_tau_l <= p.k_myo and o_tau_r >= C_0 and o_tau_r <= p.k_myo):  # spec/carry_assist.yaml:131
         violated.append("torque_bounded")
     if not (not st_gait == 4 or o_tau_l == C_0 and o_tau_r == C_0):  # spec/carry_assist.yaml:132
         violated.append("fault_is_zero")
-    if not (not (st_gait == 0 and s.ramp_k[0] >= s.ramp_n[0] and s.ramp_k[1] >= s.ramp_n[1]) or o_tau_l == C_0 and o_tau_r == C_0):  # spec/carry_assist.yaml:133
+    if not (not (st_gait == 0 and s._ramp_k[0] >= s._ramp_n[0] and s._ramp_k[1] >= s._ramp_n[1]) or o_tau_l == C_0 and o_tau_r == C_0):  # spec/carry_assist.yaml:133
         violated.append("disabled_settles_to_zero")
-    if not (not (p.k_swing == C_0 and st_gait == 2 and s.ramp_k[1] >= s.ramp_n[1]) or o_tau_r == C_0):  # spec/carry_assist.yaml:134
+    if not (not (p.k_swing == C_0 and st_gait == 2 and s._ramp_k[1] >= s._ramp_n[1]) or o_tau_r == C_0):  # spec/carry_assist.yaml:134
         violated.append("swing_leg_free_r")
-    if not (not (p.k_swing == C_0 and st_gait == 3 and s.ramp_k[0] >= s.ramp_n[0]) or o_tau_l == C_0):  # spec/carry_assist.yaml:135
+    if not (not (p.k_swing == C_0 and st_gait == 3 and s._ramp_k[0] >= s._ramp_n[0]) or o_tau_l == C_0):  # spec/carry_assist.yaml:135
         violated.append("swing_leg_free_l")
     if not (o_k_l >= C_0 and o_k_l <= C_1 and o_k_r >= C_0 and o_k_r <= C_1):  # spec/carry_assist.yaml:136
         violated.append("factors_in_unit_range")

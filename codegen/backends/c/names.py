@@ -7,23 +7,11 @@ spec name that would shadow a header the generated code includes or a module it 
 
 from __future__ import annotations
 
-import re
-import sys
-from pathlib import Path
-
 from ... import ir
 from ...errors import Loc, SpecError
 from ...semantics import slot_names
+from ..reserved import check_spec_name
 
-# The generated files are <spec name>.h / .c / .py: a name that is also a standard header (or
-# the runtime's) would shadow it for every `#include <...>` of that build, and a module name
-# would shadow the import for anyone running the model from its folder.
-C_HEADERS = frozenset({
-    "assert", "complex", "ctype", "errno", "fenv", "float", "inttypes", "iso646", "limits", "locale", "math",
-    "setjmp", "signal", "stdalign", "stdarg", "stdatomic", "stdbool", "stddef", "stdint", "stdio", "stdlib",
-    "stdnoreturn", "string", "tgmath", "threads", "time", "uchar", "wchar", "wctype", "gaitspec_runtime",
-})
-PY_MODULES = frozenset({*sys.stdlib_module_names, "numpy", "gaitspec", "cffi"})
 # Identifiers of C99 and its headers that a spec name may not take where it becomes a C name.
 C_RESERVED = frozenset({
     "bool", "true", "false", "NULL", "int8_t", "int16_t", "int32_t", "int64_t", "uint8_t", "uint16_t", "uint32_t",
@@ -34,29 +22,6 @@ C_RESERVED = frozenset({
 def comment(text: str) -> str:
     """Text made safe inside a C block comment, on one line."""
     return " ".join(text.replace("*/", "* /").replace("/*", "/ *").split())
-
-
-def _name_loc(spec: ir.Spec) -> Loc | None:
-    """Where the spec's `name:` is written (the IR keeps no location for it)."""
-    try:
-        lines = Path(spec.file).read_text(encoding="utf-8").splitlines()
-    except (OSError, UnicodeDecodeError):
-        return None
-    for k, line in enumerate(lines):
-        m = re.match(r"name:\s*", line)
-        if m:
-            return Loc(spec.file, k + 1, m.end() + 1)
-    return None
-
-
-def check_spec_name(spec: ir.Spec) -> None:
-    """Refuse a spec name whose generated files would shadow a header or module (status 2)."""
-    if spec.name in C_HEADERS:
-        raise SpecError(_name_loc(spec), f"spec name '{spec.name}' would generate {spec.name}.h, which shadows "
-                        f"the C header <{spec.name}.h>: rename the spec")
-    if spec.name in PY_MODULES:
-        raise SpecError(_name_loc(spec), f"spec name '{spec.name}' would generate {spec.name}.py, which shadows "
-                        f"the Python module '{spec.name}': rename the spec")
 
 
 class Names:
