@@ -81,3 +81,29 @@ def test_missing_dbc_and_bad_header(tmp_path: Path, capsys: pytest.CaptureFixtur
     b.write_text("can: 2\n")
     assert main(["validate", str(DEFAULT_SPEC), "--can", str(b)]) == 2
     assert f"{b}:1:6: error: a CAN binding starts with 'can: 1'" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("old, new, message", [
+    ('SG_ Counter : 16|8@1+ (1,0) [0|255] "" DriveL', 'SG_ Counter : 16|8@1+ (1,0) [255|0] "" DriveL',
+     "DriveCmd_L.Counter: minimum 255 is above maximum 0"),
+    ('SG_ Torque : 0|16@1- (0.01,0) [-40|40] "Nm" DriveL', 'SG_ Torque : 0|16@1- (0.01,0) [-400|400] "Nm" DriveL',
+     "DriveCmd_L.Torque: its 16 bits code [-327.68, 327.67] only, less than its declared range [-400, 400]"),
+    ("BO_ 528 Emg: 2 EmgSensor", "BO_ 513 Emg: 2 EmgSensor", "message 'Emg' has the id 0x201 of message 'Insole_R'"),
+    ('BA_ "GenMsgCycleTime" BO_ 528 10;\n', "", "message 'Emg' has no GenMsgCycleTime"),
+])
+def test_dbc_faults_are_located_in_the_dbc(tmp_path: Path, capsys: pytest.CaptureFixture[str], old: str, new: str,
+                                           message: str) -> None:
+    text = (ROOT / "spec" / "carry_assist.dbc").read_text()
+    assert old in text
+    (tmp_path / "d.dbc").write_text(text.replace(old, new, 1))
+    binding = tmp_path / "b.yaml"
+    binding.write_text((ROOT / "spec" / "bindings" / "can_carry_assist.yaml").read_text().replace("../carry_assist.dbc", "d.dbc"))
+    assert main(["validate", str(DEFAULT_SPEC), "--can", str(binding)]) == 2
+    err = capsys.readouterr().err
+    lines = (tmp_path / "d.dbc").read_text().splitlines()
+    name = message.split("'")[1] if message.startswith("message") else message.split(".")[0]
+    where = next(i for i, ln in enumerate(lines, 1) if ln.startswith("BO_ ") and f" {name}:" in ln)
+    if not message.startswith("message"):
+        sig = message.split(".")[1].split(":")[0]
+        where = next(i for i, ln in enumerate(lines, 1) if i > where and f"SG_ {sig} " in ln)
+    assert f"{tmp_path / 'd.dbc'}:{where}:" in err and message in err

@@ -229,13 +229,6 @@ class _Loader:
         if lo > want[0] + eps or hi < want[1] - eps:
             self.errors.append(SpecError(loc, f"{msg.name}.{sig.name} holds [{lo:g}, {hi:g}] {fmt(inp.unit)}, which cannot hold "
                                               f"input '{inp.name}''s range [{want[0]:g}, {want[1]:g}]"))
-        rlo, rhi = raw_limits(sig)
-        dlo, dhi = signal_range(sig)
-        if dlo < rlo - abs(sig.scale) * 1e-6 or dhi > rhi + abs(sig.scale) * 1e-6:
-            assert self.dbc is not None
-            self.errors.append(SpecError(self.dbc.signal_loc(msg.name, sig.name),
-                                         f"{msg.name}.{sig.name}: its {sig.length} bits code [{rlo:g}, {rhi:g}] only, "
-                                         f"less than its declared range [{dlo:g}, {dhi:g}]"))
 
     def drive(self, name: str, key: Scalar, node: Node, outputs_seen: dict[str, Loc]) -> DriveBind:
         m = self.mapping(node, f"drive '{name}'", key.loc)
@@ -393,6 +386,32 @@ class _Loader:
             self.errors.append(SpecError(m.key_loc("gait_state"), f"status gait_state holds up to {hi:g}, machine '{name}' has {len(mach.states)} states"))
         return mach
 
+    def check_messages(self, b: CanBinding) -> None:
+        """The DBC's side of the bound set: classic frames, one message per id, and signals
+        whose declared range is ordered and codable in their bits (so saturating to it is safe)."""
+        assert self.dbc is not None
+        by_id: dict[int, str] = {}
+        for m in self.dbc.db.messages:
+            if m.frame_id in by_id:
+                self.errors.append(SpecError(self.dbc.message_loc(m.name), f"message '{m.name}' has the id 0x{m.frame_id:X} "
+                                                                          f"of message '{by_id[m.frame_id]}'"))
+            by_id.setdefault(m.frame_id, m.name)
+        for m in b.messages():
+            if m.length > 8:
+                self.errors.append(SpecError(self.dbc.message_loc(m.name), f"message '{m.name}' has {m.length} bytes: "
+                                                                          "a classic CAN frame carries 8 at most"))
+            for sig in m.signals:
+                where = self.dbc.signal_loc(m.name, sig.name)
+                if sig.minimum is not None and sig.maximum is not None and sig.minimum > sig.maximum:
+                    self.errors.append(SpecError(where, f"{m.name}.{sig.name}: minimum {sig.minimum:g} is above maximum {sig.maximum:g}"))
+                    continue
+                rlo, rhi = raw_limits(sig)
+                dlo, dhi = signal_range(sig)
+                tol = abs(sig.scale) * 1e-6
+                if dlo < rlo - tol or dhi > rhi + tol:
+                    self.errors.append(SpecError(where, f"{m.name}.{sig.name}: its {sig.length} bits code [{rlo:g}, {rhi:g}] only, "
+                                                        f"less than its declared range [{dlo:g}, {dhi:g}]"))
+
     def bus_load(self, b: CanBinding) -> None:
         loads = message_loads(b)
         share = load(loads, self.spec.rate_hz, b.bitrate)
@@ -445,7 +464,9 @@ class _Loader:
         locs = {key: k.loc for key, (k, _) in root.entries.items()}
         b = CanBinding(self.spec, self.file, self.dbc, bitrate, sync, inputs, drives, status[0], machine, heartbeat[0],
                        params[0], params[1], self.warnings, locs)
-        self.bus_load(b)
+        self.check_messages(b)
+        if not self.errors:
+            self.bus_load(b)
         if self.errors:
             raise SpecErrors(self.errors) if len(self.errors) > 1 else self.errors[0]
         return b
