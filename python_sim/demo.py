@@ -31,7 +31,8 @@ class Case:
 CASES = (
     Case("foot sensors, 8 FSRs per foot (PhysioNet gaitpdb insoles)", "foot_sensors",
          ("gaitpdb_GaCo01_01.csv", "gaitpdb_GaCo02_01.csv", "gaitpdb_GaCo03_01.csv")),
-    Case("foot sensors, 2 FSRs per foot (same insoles: heel and metatarsal sensor)", "foot_sensors_2",
+    Case("foot sensors, 2 FSRs per foot (same insoles: heel and first metatarsal head, thresholds relative to the foot's load)",
+         "foot_sensors_2",
          ("gaitpdb_GaCo01_01.csv", "gaitpdb_GaCo02_01.csv", "gaitpdb_GaCo03_01.csv")),
     Case("actuators velocity (GaitPrint hip angular velocity)", "actuators_velocity",
          ("gaitprint_healthy_young.csv", "gaitprint_healthy_middle.csv")),
@@ -73,7 +74,8 @@ def run_demo(out_dir: Path, backend_check: bool = True, report: bool = True,
     t0 = time.perf_counter()
     spec_path = bundled("carry_assist.yaml")
     spec = load_spec(spec_path, overrides)
-    print(f"gaitspec demo: spec {spec.name} ({spec.rate_hz:g} Hz, {spec.real}) on the bundled recordings")
+    print(f"gaitspec demo: spec {spec.name} ({spec.rate_hz:g} Hz, {spec.real}) on the bundled recordings, whole records:")
+    print("PhysioNet gaitpdb GaCo01-03 (3 x 121 s of insole forces), GaitPrint young and middle-aged (2 x 50 s of hips)")
     print("EMG is not in these recordings: it is held at 0.6 of EMG_max (see spec/bindings), so tau_exo = 0.6 K_myo.")
     runs: list[tuple[Case, str, Trace, RunResult]] = []
     traces: dict[str, Trace] = {}  # the insole records serve two frameworks and the report
