@@ -3,18 +3,19 @@
 Each tick it sends the inputs that have a new sample in the trace (`frames_due`) as the DBC's
 sensor frames, at their cycle times (`CanBinding.encode_inputs`), then, in SYNC mode, the SYNC
 frame. It answers as the two drives: an AK drive replies to each MIT command with the trace's
-hip velocity (and position 0), the reply of the tick the command leads into; drives of the own
-protocol send their state frame as a sensor. Every frame on the bus goes to the recorder.
+hip velocity and angle (0 when the trace has none) of the tick the command leads into; drives
+of the own protocol send their state frame as a sensor. Every frame on the bus goes to the recorder.
 
 Loss: after each tick the controller owes one torque command per drive. In SYNC mode the
 runtime answers the SYNCs in order, so the j-th command of a drive is tick j's; in timer mode a
-command belongs to the controller tick its status frame names. Commands owed and never seen
-are lost.
+command belongs to the controller tick its status frame names (with fewer than two status
+frames, each tick played owes one). Commands owed and never seen are lost.
 """
 
 from __future__ import annotations
 
 import itertools
+import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -98,7 +99,7 @@ class Playback:
         return None
 
     def _ak_reply(self, drive: Any, k: int) -> None:
-        """The drive's reply with the trace's hip velocity at tick k (position 0)."""
+        """The drive's reply with the trace's hip velocity and angle at tick k."""
         name = self._reply_input(drive)
         if name is None:
             return
@@ -106,7 +107,15 @@ class Playback:
         v = float(self.trace.values[name][k])
         if v != v or not self.new[name][k]:
             return  # no sample (a dropout): the drive stays silent, the input ages
-        self._send(*self.binding.encode_drive_reply(drive.name, v))
+        self._send(*self.binding.encode_drive_reply(drive.name, v, position=self._hip_angle_rad(drive, k)))
+
+    def _hip_angle_rad(self, drive: Any, k: int) -> float:
+        """The trace's hip angle of the drive's side when it has one (a synthetic walk), else 0."""
+        side = "l" if drive.output.name.endswith("_l") or drive.name == "left" else "r"
+        angle = self.trace.reference.get(f"hip_angle_{side}_deg")
+        if angle is None or angle[k] != angle[k]:
+            return 0.0
+        return math.radians(float(angle[k]))
 
     def send_tick(self, k: int) -> None:
         values = tick_values(self.spec, self.trace, k, self.new)
@@ -214,7 +223,9 @@ class Playback:
         # status seen belong to the ticks after the first.
         marks = self._status_marks
         if len(marks) < 2:
-            self.stats.expected = self.stats.lost = 0
+            # no tick numbers to go by: one command per drive per tick played is owed
+            self.stats.expected = self.ticks * n
+            self.stats.lost = max(0, self.stats.expected - self._commands_seen)
             return
         span = sum((b[0] - a[0]) % 65536 for a, b in itertools.pairwise(marks))
         self.stats.expected = span * n
