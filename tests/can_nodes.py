@@ -5,7 +5,7 @@ from __future__ import annotations
 import itertools
 import threading
 from pathlib import Path
-from typing import Any
+from typing import Any, TextIO
 
 from gaitspec import ir
 from gaitspec.sim.can.bus import open_bus
@@ -19,12 +19,12 @@ _channels = itertools.count()
 
 
 def host_and_playback(spec: ir.Spec, binding: Any, trace: Trace, log: Path | None, tick: str = "sync",
-                      **options: Any) -> tuple[PlaybackResult, HostResult]:
+                      progress: TextIO | None = None, **options: Any) -> tuple[PlaybackResult, HostResult]:
     """`gaitspec run` in a thread and playback in this one, on a fresh virtual channel."""
     channel = f"host-test-{next(_channels)}"
     host_bus, pb_bus = open_bus("virtual", channel), open_bus("virtual", channel)
     stop = threading.Event()
-    host = HostRuntime(spec, binding, host_bus, Recorder(None), HostOptions(tick=tick, should_stop=stop.is_set),
+    host = HostRuntime(spec, binding, host_bus, Recorder(None), HostOptions(tick=tick, should_stop=stop.is_set, progress=progress),
                        CStepper(spec))
     done: list[HostResult] = []
     th = threading.Thread(target=lambda: done.append(host.run()))

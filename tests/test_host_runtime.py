@@ -3,6 +3,8 @@ and the replay of the recorded log through the Python model."""
 
 from __future__ import annotations
 
+import io
+import re
 from pathlib import Path
 
 import can
@@ -61,3 +63,15 @@ def test_timer_mode_counts_no_loss(tmp_path: Path, default_spec: ir.Spec) -> Non
     assert pb.stats.expected > 0 and pb.stats.lost == 0  # how many ticks ran is timing, not asserted
     assert pb.stats.latency_ns and host.ticks > 0
     print(pb.stats.latency_summary(), pb.lateness, f"host deadline misses {host.deadline_misses}")
+
+
+def test_progress_line_shows_tick_gait_torque_and_faults(default_spec: ir.Spec) -> None:
+    binding = load_can_binding(default_spec, BINDINGS / "can_carry_assist.yaml")
+    trace = load_trace(default_spec, bundled_recording("gaitpdb_GaCo01_01.csv")).slice(0, 100)
+    line = io.StringIO()
+    host_and_playback(default_spec, binding, trace, None, progress=line, as_fast_as_possible=True)
+    shown = line.getvalue().split("\r")
+    assert shown[0] == "" and shown[-1].endswith("\n")  # rewritten in place, ended on exit
+    last = shown[-1]
+    assert re.match(r"tick +\d+  gait \w+ +tau_l +\d+\.\d\d Nm  tau_r +\d+\.\d\d Nm  faults shutdown", last), last
+    assert any("gait double_stance" in s or "gait single_stance" in s for s in shown)

@@ -180,9 +180,10 @@ class HostRuntime:
                 self.sup.raise_fault(self.bits.overrun)
 
     def safe_state(self) -> None:
-        _, status = self.sup.shutdown()
+        outputs, status = self.sup.shutdown()
         self._send(self.binding.encode_safe(codec.CanStatus(*status)) + self.binding.drive_stop_frames())
         if self.opt.progress is not None and self.last is not None:
+            self.last = TickResult(outputs, self.last.states, status, [])  # the line ends on what went out last
             self._show_progress(force=True)
             self.opt.progress.write("\n")
 
