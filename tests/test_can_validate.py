@@ -107,3 +107,13 @@ def test_dbc_faults_are_located_in_the_dbc(tmp_path: Path, capsys: pytest.Captur
         sig = message.split(".")[1].split(":")[0]
         where = next(i for i, ln in enumerate(lines, 1) if i > where and f"SG_ {sig} " in ln)
     assert f"{tmp_path / 'd.dbc'}:{where}:" in err and message in err
+
+
+def test_1khz_spec_is_the_default_at_1khz() -> None:
+    def body(text: str) -> list[str]:
+        return [ln for ln in text.splitlines() if not ln.startswith("#")]
+
+    fast = body(SPEC_1KHZ.read_text())
+    default = body(DEFAULT_SPEC.read_text())
+    assert fast == [ln.replace("name: carry_assist", "name: carry_assist_1khz").replace("rate_hz: 100", "rate_hz: 1000")
+                    for ln in default], "tests/specs/carry_assist_1khz.yaml: copy the default spec, then change name and rate"

@@ -26,8 +26,10 @@ params:
   k_swing:     {range: [0, 1], default: 0.0, doc: "factor of the swing leg"}
   fsr_on:      {unit: N, range: [0, 1000], default: 110, doc: "cluster force that starts stance (8-sensor insole)"}
   fsr_off:     {unit: N, range: [0, 1000], default: 100, doc: "total foot force below this starts swing (8-sensor insole)"}
-  fsr2_on:     {unit: N, range: [0, 1000], default: 100, doc: "sensor force that starts stance (2-sensor insole)"}
-  fsr2_off:    {unit: N, range: [0, 1000], default: 40, doc: "the two sensors' sum below this starts swing (2-sensor insole)"}
+  fsr2_on:     {range: [0, 2], default: 0.4, doc: "heel or forefoot sensor above this fraction of the foot's recent mean load starts stance (2-sensor insole)"}
+  fsr2_off:    {range: [0, 2], default: 0.2, doc: "the two sensors' sum below this fraction of the foot's recent mean load starts swing (2-sensor insole)"}
+  fsr2_avg_ms: {unit: ms, range: [100, 10000], default: 1000, doc: "time constant of each of the two low-pass stages that average the foot's load (2-sensor insole)"}
+  fsr2_min:    {unit: N, range: [0, 1000], default: 10, doc: "least threshold: an insole unloaded for long (sitting, lifted) is not read as loaded by its noise (2-sensor insole)"}
   hip_sign:    {enum: [flexion_positive, extension_positive], default: flexion_positive}
   stance_cross: {enum: [upward, downward], default: upward, doc: "direction of the contralateral zero crossing that starts stance"}
   peak_min:    {unit: deg/s, range: [0, 500], default: 90, doc: "minimum height of the ipsilateral velocity peak that starts swing"}
@@ -39,7 +41,8 @@ params:
 
 signals:
   # Clusters: back = sensors 1-4 (heel to midfoot, lateral), front = sensors 5-8 (midfoot
-  # medial to toe). The 2-sensor variant keeps sensor 1 (heel) and sensor 7 (metatarsal head).
+  # medial to toe). The 2-sensor variant keeps sensor 1 (heel: first contact) and sensor 7
+  # (first metatarsal head: loaded from foot flat through push-off, among the last to unload).
   fs8: "framework == foot_sensors"
   fs2: "framework == foot_sensors_2"
   av:  "framework == actuators_velocity"
@@ -47,16 +50,23 @@ signals:
   front_l: "if fs2 then fsr_l[6] else sum(fsr_l[4:8])"
   back_r:  "if fs2 then fsr_r[0] else sum(fsr_r[0:4])"
   front_r: "if fs2 then fsr_r[6] else sum(fsr_r[4:8])"
-  f_on:  {expr: "if fs2 then fsr2_on else fsr_on", unit: N}
-  f_off: {expr: "if fs2 then fsr2_off else fsr_off", unit: N}
+  # 2-sensor thresholds follow the foot's own load: its two sensors' sum averaged over a few
+  # strides (two low-pass stages), so a heavier or lighter wearer, a softer insole or a weak
+  # sensor scales the thresholds with the signal; fsr2_min keeps them above the noise floor.
+  mean2_l: {expr: "lowpass(lowpass(fsr_l[0] + fsr_l[6], fsr2_avg_ms), fsr2_avg_ms)", unit: N}
+  mean2_r: {expr: "lowpass(lowpass(fsr_r[0] + fsr_r[6], fsr2_avg_ms), fsr2_avg_ms)", unit: N}
+  f_on_l:  {expr: "if fs2 then max(fsr2_on * mean2_l, fsr2_min) else fsr_on", unit: N}
+  f_off_l: {expr: "if fs2 then max(fsr2_off * mean2_l, fsr2_min) else fsr_off", unit: N}
+  f_on_r:  {expr: "if fs2 then max(fsr2_on * mean2_r, fsr2_min) else fsr_on", unit: N}
+  f_off_r: {expr: "if fs2 then max(fsr2_off * mean2_r, fsr2_min) else fsr_off", unit: N}
   # Schmitt trigger: either cluster loaded starts stance (heel strike, or a flat or forefoot
   # landing); the whole foot unloaded starts swing. Testing the total rather than each cluster
   # keeps roll-over, when the load is split between heel and forefoot, from looking like a
   # toe-off. Thresholds tuned on gaitpdb GaCo01 (docs/evaluation.md).
-  load_l:   "back_l > f_on or front_l > f_on"
-  unload_l: "back_l + front_l < f_off"
-  load_r:   "back_r > f_on or front_r > f_on"
-  unload_r: "back_r + front_r < f_off"
+  load_l:   "back_l > f_on_l or front_l > f_on_l"
+  unload_l: "back_l + front_l < f_off_l"
+  load_r:   "back_r > f_on_r or front_r > f_on_r"
+  unload_r: "back_r + front_r < f_off_r"
   # Actuators velocity: hip flexion positive after the sign convention, lightly filtered.
   sgn: "if hip_sign == flexion_positive then 1 else -1"
   hv_l: "lowpass(sgn * hip_vel_l, hip_lp_ms)"
