@@ -27,8 +27,8 @@
 
 /* Generator and runtime are locked by format: gaitspec_runtime.h checks GAITSPEC_GENERATED_FORMAT,
  * and this header checks GAITSPEC_RUNTIME_FORMAT when the runtime header came first. */
-#define CARRY_ASSIST_GENERATOR_FORMAT 1
-#define GAITSPEC_GENERATED_FORMAT 1
+#define CARRY_ASSIST_GENERATOR_FORMAT 2
+#define GAITSPEC_GENERATED_FORMAT 2
 #if defined(GAITSPEC_RUNTIME_FORMAT) && (GAITSPEC_RUNTIME_FORMAT != CARRY_ASSIST_GENERATOR_FORMAT)
 #error "carry_assist.h: generated for another gaitspec format than this runtime; regenerate it"
 #endif

@@ -424,3 +424,20 @@ def test_structs_have_no_padding_between_fields(c_structs: Any) -> None:
         assert len(fields) >= 2
         for (a, fa), (b, fb) in itertools.pairwise(fields):
             assert fb.offset == fa.offset + ffi.sizeof(fa.type), f"carry_assist_{name}: padding between {a} and {b}"
+
+
+def test_run_c_in_chunks_keeps_state_between_them(monkeypatch: pytest.MonkeyPatch) -> None:
+    """A long trace runs in chunks (bounded copies); the state, ramps and parameters carry over
+    chunk boundaries, so a chunk of 7 ticks gives the same run as one call and as the model."""
+    from gaitspec.sim.native import cbridge
+
+    spec = load_spec(DEFAULT_SPEC)
+    trace = load_trace(spec, ROOT / "python_sim" / "data" / "gaitpdb_GaCo02_01.csv")
+    params = {"ramp": "smoothstep", "ramp_on_ms": 80, "ramp_off_ms": 40, "k_myo": 12}
+    whole = run_c(spec, trace, params)
+    monkeypatch.setattr(cbridge, "CHUNK_TICKS", 7)
+    chunked = run_c(spec, trace, params)
+    assert first_difference(spec, whole, chunked) is None
+    assert first_difference(spec, run_python(spec, trace, params), chunked) is None
+    for o in whole.outputs:
+        assert np.array_equal(whole.outputs[o].view(np.int64), chunked.outputs[o].view(np.int64))

@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
+from gaitspec import GENERATOR_FORMAT
 from gaitspec.backends.python_model import generate_python
 from gaitspec.frontend import load_spec
 from gaitspec.sim.traces.runner import load_model_file, run_python
@@ -36,7 +37,7 @@ def test_model_of_another_format_is_refused(tmp_path: Path) -> None:
     import pytest
 
     old = tmp_path / "old_model.py"
-    old.write_text(MODEL.read_text().replace("GENERATOR_FORMAT = 1", "GENERATOR_FORMAT = 0"))
+    old.write_text(MODEL.read_text().replace(f"GENERATOR_FORMAT = {GENERATOR_FORMAT}", "GENERATOR_FORMAT = 0"))
     with pytest.raises(RuntimeError, match="regenerate"):
         load_model_file(old)
 

@@ -11,7 +11,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
-GENERATOR_FORMAT = 1
+GENERATOR_FORMAT = 2
 SPEC_NAME = "carry_assist"
 SPEC_HASH = "94427e12794c81b4b8c9e22dc218a31dd5a3cc1f15166bcb9046f42aaaef9356"
 RATE_HZ = 100.0
