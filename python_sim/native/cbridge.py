@@ -1,7 +1,7 @@
 """Run the generated C of a spec from Python: a cffi (API mode) build and a whole-trace runner.
 
 `build_c(spec)` generates the spec's C (with the invariant monitor on), adds a small driver
-`<name>_run_trace` that steps a whole trace in one call, and compiles both into a cffi extension
+`<name>_run_trace` that steps a trace in chunks (state kept between calls), and compiles both into a cffi extension
 with `-std=c99 -O2 -ffp-contract=off` (FP contraction off, as the bit-exact numerics need).
 Builds are cached on disk, keyed by a hash of every generated source and the build flags, under
 $GAITSPEC_BUILD_DIR or ~/.cache/gaitspec/c. `build_many` puts many specs in one extension (one
