@@ -14,7 +14,6 @@ import shlex
 import shutil
 import subprocess
 from collections.abc import Mapping
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -26,6 +25,7 @@ from .c_can import generate_can_c
 from .c_dbc import generate_dbc_c
 from .c_model import generate_c
 from .c_runtime import generate_runtime_adapter
+from .ccompile import run_compile_jobs
 
 RUNTIME_SRC = Path(__file__).resolve().parents[2] / "hw_runtime"
 C_FLAGS = ("-std=c99", "-ffp-contract=off", "-O2", "-Wall", "-Wextra", "-Wpedantic", "-Wconversion", "-Werror")
@@ -102,11 +102,7 @@ def compile_runtime(out_dir: Path, cc: str | None = None) -> RuntimeBuild:
         extra = list(POSIX_FLAGS) if src in linux else []
         jobs.append([*compiler, *C_FLAGS, *extra, *inc, "-c", str(src), "-o", obj])
         objects.append(obj)
-    with ThreadPoolExecutor(max_workers=os.cpu_count() or 2) as pool:
-        results = list(pool.map(lambda cmd: subprocess.run(cmd, capture_output=True, text=True), jobs))
-    for cmd, res in zip(jobs, results, strict=True):
-        if res.returncode != 0:
-            raise RuntimeError(f"C build failed: {shlex.join(cmd)}\n{res.stderr}")
+    run_compile_jobs(jobs)
     binary = out_dir / BINARY
     res = subprocess.run([*compiler, "-o", str(binary), *objects, "-lm"], capture_output=True, text=True)
     if res.returncode != 0:

@@ -23,7 +23,6 @@ import subprocess
 import sysconfig
 import tempfile
 from collections.abc import Sequence
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -32,6 +31,7 @@ import numpy as np
 
 from gaitspec import GENERATOR_FORMAT, ir
 from gaitspec.backends.c_model import generate_c
+from gaitspec.backends.ccompile import run_compile_jobs
 from gaitspec.sim.traces.trace import RunResult, Trace
 
 # Flags for the generated code and the driver (the cffi wrapper gets the optimisation and FP
@@ -201,11 +201,7 @@ def _compile(tmp: Path, modname: str, files: dict[str, str], decls: list[str], d
     wobj = str(tmp / f"{modname}.o")
     jobs.append([*cc, "-O2", "-ffp-contract=off", "-fPIC", "-I", include, "-c", str(wrapper), "-o", wobj])
     objects.append(wobj)
-    with ThreadPoolExecutor(max_workers=os.cpu_count() or 2) as pool:
-        results = list(pool.map(lambda cmd: subprocess.run(cmd, capture_output=True, text=True), jobs))
-    for cmd, res in zip(jobs, results, strict=True):
-        if res.returncode != 0:
-            raise RuntimeError(f"C build failed: {' '.join(cmd)}\n{res.stderr}")
+    run_compile_jobs(jobs)
     so = tmp / f"{modname}{sysconfig.get_config_var('EXT_SUFFIX')}"
     res = subprocess.run([*cc, "-shared", *objects, "-o", str(so)], capture_output=True, text=True)
     if res.returncode != 0:
