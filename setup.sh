@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Installs what gaitspec needs on a fresh Debian machine: the compilers, provers and emulator
 # its tests and demo use (Debian packages; the Cortex-M4F cross compiler, newlib and QEMU for
-# tests/test_m4f.py), then the Python package itself with its test tools.
+# tests/test_m4f.py), then the Python package itself with its test and benchmark tools.
 set -euo pipefail
 cd "$(dirname "$0")"
 
@@ -17,4 +17,4 @@ if [ ${#missing[@]} -gt 0 ]; then
     DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq "${missing[@]}" >/dev/null
 fi
 
-python3 -m pip install -q --disable-pip-version-check -e ".[test]"
+python3 -m pip install -q --disable-pip-version-check -e ".[test,bench]"

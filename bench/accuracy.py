@@ -23,11 +23,48 @@ from dataclasses import asdict
 from pathlib import Path
 
 from gaitspec.frontend import load_spec, parse_overrides
-from gaitspec.sim.evaluation.accuracy import accuracy_rows, bundled_loader, format_accuracy, format_loso, loso_rows
+from gaitspec.sim.evaluation.accuracy import (
+    SPLITS,
+    accuracy_rows,
+    bundled_loader,
+    format_accuracy,
+    format_loso,
+    loso_rows,
+)
 from gaitspec.sim.evaluation.robustness import format_robustness, robustness_rows
 from gaitspec.specs import bundled
 
+from .figures import Figure, not_measured
+
 TUNED_JSON = Path(__file__).resolve().parent / "loso_tuned.json"
+QUICK_FRAMEWORKS = ("foot_sensors",)  # --quick: the default framework only
+
+
+def figures(quick: bool) -> list[Figure]:
+    """F1, events detected and timing MAE of each framework on its pooled test records (the
+    spec's defaults, tuned on one subject per dataset; docs/evaluation.md)."""
+    spec = load_spec(bundled("carry_assist.yaml"))
+    splits = tuple(s for s in SPLITS if not quick or s.framework in QUICK_FRAMEWORKS)
+    pooled = {r.framework: r for r in accuracy_rows(spec, splits=splits, load=bundled_loader(spec)) if r.role == "pooled"}
+    out: list[Figure] = []
+    for split in SPLITS:
+        fw, key = split.framework, f"accuracy.{split.framework}"
+        what = f"{fw} on {', '.join(t.removesuffix('.csv').removesuffix('_01') for t in split.test)}"
+        row = pooled.get(fw)
+        if row is None:
+            why = "skipped in --quick (the default framework only)"
+            out += [not_measured(f"{key}.f1", f"F1, {what}", "%", why),
+                    not_measured(f"{key}.detected", f"events detected, {what}", "events", why),
+                    not_measured(f"{key}.mae_ms", f"event timing MAE, {what}", "ms", why)]
+            continue
+        ev = row.events
+        f1 = None if ev["f1"] is None else 100.0 * float(ev["f1"])
+        out += [Figure(f"{key}.f1", f"F1, {what}", f1, "%", note=f"{ev['extra']} extra detections"),
+                Figure(f"{key}.detected", f"events detected, {what}", float(ev["detected"]), "events",
+                       note=f"of {ev['reference']} in the reference contact"),
+                Figure(f"{key}.mae_ms", f"event timing MAE, {what}", ev["error_ms"]["mae"], "ms",
+                       note="heel strike and toe-off, detected minus reference")]
+    return out
 
 
 def main() -> int:

@@ -34,9 +34,13 @@ from typing import Any
 import can
 import numpy as np
 
+from gaitspec import ir
+from gaitspec.backends.runtime_build import build_runtime
 from gaitspec.can import CanBinding, load_can_binding
-from gaitspec.cli import main as gaitspec_main
 from gaitspec.frontend import load_spec
+from gaitspec.specs import bundled
+
+from .figures import Figure, not_measured
 
 ROOT = Path(__file__).resolve().parent.parent
 CASES = [
@@ -140,7 +144,8 @@ def bench_sync(case: str, binary: Path, spec: Any, b: CanBinding, transport: str
     received = _stat(out, "frames received") - ticks  # without the SYNCs
     lost = (sent - received) + (len(cmd_ids) * ticks - commands)
     us = np.array(rtts) * 1e6
-    return Row(case, transport, "sync: SYNC -> commands", ticks, sent, lost, *np.percentile(us, [50, 99]), us.max(), "-")
+    p50, p99 = (float(x) for x in np.percentile(us, [50, 99]))
+    return Row(case, transport, "sync: SYNC -> commands", ticks, sent, lost, p50, p99, float(us.max()), "-")
 
 
 def bench_timer(case: str, binary: Path, spec: Any, b: CanBinding, transport: str, seconds: float,
@@ -179,8 +184,8 @@ def bench_timer(case: str, binary: Path, spec: Any, b: CanBinding, transport: st
     lost = sent - _stat(out, "frames received") + _stat(out, "frames dropped")
     lat = re.search(r"^latency us .*: p50 (\d+) p99 (\d+) max (\d+)", out, re.M)
     p50, p99, mx = (float(x) for x in lat.groups()) if lat else (float("nan"),) * 3
-    return Row(case, transport, "timer" + (" FIFO" if fifo else "") + ": frame read -> commands", _stat(out, "ticks"), sent, lost, p50, p99, mx,
-               str(_stat(out, "deadline misses")))
+    return Row(case, transport, "timer" + (" FIFO" if fifo else "") + ": frame read -> commands", _stat(out, "ticks"),
+               sent, lost, p50, p99, mx, str(_stat(out, "deadline misses")))
 
 
 def _fifo_allowed(binary: Path) -> bool:
@@ -197,6 +202,115 @@ def _size(binary: Path) -> str:
     return f"{binary.stat().st_size} bytes on disk; text {text}, data {data}, bss {bss} (static buffers, no heap)"
 
 
+# ------------------------------------------------------------------ figures of `gaitspec bench`
+
+PACED_HZ = 1000.0  # the client's tick rate for the figures: as the Open-Source Leg's drives run
+
+
+@dataclass(frozen=True)
+class Paced:
+    ticks: int
+    frames: int  # sent and received by the client
+    seconds: float
+    lost: int  # ticks whose commands did not all come
+    p50_us: float
+    p99_us: float
+
+
+def paced_run(bus: can.BusABC, ticks: list[list[tuple[int, bytes]]], sync: tuple[int, bytes], cmd_ids: set[int],
+              rate_hz: float) -> Paced:
+    """Send each tick's sensor frames and the SYNC on absolute deadlines at `rate_hz`; the
+    latency of a tick runs from its first sensor frame sent to its last drive command received."""
+    period = 1.0 / rate_hz
+    lat: list[float] = []
+    frames = lost = 0
+    sync_msg = _msg(*sync)
+    msgs = [[_msg(*f) for f in fs] for fs in ticks]  # built before the clock starts, for both peers
+    t_start = time.perf_counter()
+    for k, tick in enumerate(msgs):
+        time.sleep(max(0.0, t_start + k * period - time.perf_counter()))
+        t0 = time.perf_counter()
+        for msg in tick:
+            bus.send(msg)
+        bus.send(sync_msg)
+        frames += len(tick) + 1
+        need = len(cmd_ids)
+        while need:
+            got = bus.recv(0.5)
+            if got is None:
+                break
+            frames += 1
+            if got.arbitration_id in cmd_ids:
+                need -= 1
+        if need:
+            lost += 1
+        else:
+            lat.append(time.perf_counter() - t0)
+    seconds = time.perf_counter() - t_start
+    us = np.array(lat or [float("nan")]) * 1e6
+    p50, p99 = (float(x) for x in np.percentile(us, [50, 99]))
+    return Paced(len(ticks), frames, seconds, lost, p50, p99)
+
+
+def _echo_peer(sync_id: int, replies: list[tuple[int, bytes]]) -> tuple[subprocess.Popen[str], int]:
+    argv = [sys.executable, "-m", f"{__package__}.echo_peer", "--sync", hex(sync_id),
+            *(f"--reply={fid:#x}:{data.hex()}" for fid, data in replies)]
+    p = subprocess.Popen(argv, stdout=subprocess.PIPE, text=True)
+    assert p.stdout is not None
+    line = p.stdout.readline()
+    if not line.startswith("listening on "):
+        raise RuntimeError("the echo peer did not start")
+    return p, int(line.rsplit(":", 1)[1])
+
+
+def _paced_against(p: subprocess.Popen[str], port: int, ticks: list[list[tuple[int, bytes]]], b: CanBinding,
+                   cmd_ids: set[int]) -> Paced:
+    bus = can.Bus(interface="socketcand", host="127.0.0.1", port=port, channel="can0", tcp_tune=True)
+    try:
+        return paced_run(bus, ticks, b.encode_sync(), cmd_ids, PACED_HZ)
+    finally:
+        _close(bus)
+        _stop(p)
+
+
+def _paced_figures(key: str, what: str, r: Paced, floor: Paced | None) -> list[Figure]:
+    extra = "" if floor is None else f"; the echo floor: {floor.p50_us:.0f} us"
+    out = [
+        Figure(f"{key}.frames_per_s", f"{what}: frames per second (sent + received) at 1 kHz", r.frames / r.seconds,
+               "frames/s", note=f"{r.ticks} ticks in {r.seconds:.2f} s"),
+        Figure(f"{key}.latency_p50_us", f"{what}: sensor frames -> commands, p50", r.p50_us, "us", note=extra.lstrip("; ")),
+        Figure(f"{key}.latency_p99_us", f"{what}: sensor frames -> commands, p99", r.p99_us, "us",
+               note="" if floor is None else f"the echo floor: {floor.p99_us:.0f} us"),
+        Figure(f"{key}.lost_ticks", f"{what}: ticks whose commands did not all come", float(r.lost), "ticks"),
+    ]
+    return out
+
+
+def figures(quick: bool) -> list[Figure]:
+    """The default spec's gaitspec-rt in SYNC mode over socketcand on loopback, a stock
+    python-can client ticking it at 1 kHz, beside the same client against the echo peer
+    (bench/echo_peer.py) in the same run. Skipped in --quick (the build alone takes seconds)."""
+    keys = [("runtime.socketcand.sync_1khz", "gaitspec-rt"), ("runtime.socketcand.echo_floor", "echo floor")]
+    if quick:
+        why = "skipped in --quick (building the runtime takes seconds): run without --quick"
+        return [not_measured(f"{k}.{f}", f"{w}: {f}", u, why)
+                for k, w in keys for f, u in (("frames_per_s", "frames/s"), ("latency_p50_us", "us"),
+                                              ("latency_p99_us", "us"), ("lost_ticks", "ticks"))]
+    logging.getLogger("can").setLevel(logging.ERROR)
+    spec: ir.Spec = load_spec(bundled("carry_assist.yaml"))
+    binding_path = bundled("bindings/can_carry_assist.yaml")
+    b = load_can_binding(spec, binding_path)
+    n = 3000
+    ticks = [b.encode_inputs(_values(spec, k), k) for k in range(n)]
+    cmd_ids = {d.command.frame_id for d in b.drives}
+    replies = [(fid, bytes(8)) for fid in sorted(cmd_ids)]
+    with tempfile.TemporaryDirectory() as tmp:
+        binary = build_runtime(spec, b, "carry_assist.yaml", "can_carry_assist.yaml", Path(tmp) / "rt").binary
+        floor = _paced_against(*_echo_peer(b.encode_sync()[0], replies), ticks, b, cmd_ids)
+        rt = _paced_against(*_start(binary, "socketcand", "sync", []), ticks, b, cmd_ids)
+    return [*_paced_figures(keys[0][0], keys[0][1], rt, floor), *_paced_figures(keys[1][0], keys[1][1], floor, None)]
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--seconds", type=float, default=5.0, help="timer-mode run length (default 5)")
@@ -209,13 +323,10 @@ def main() -> int:
             if not (spec_path.exists() and binding_path.exists()):
                 print(f"({case}: {spec_path.relative_to(ROOT)} not present, skipped)")
                 continue
-            out = Path(tmp) / spec_path.stem
-            if gaitspec_main(["build", str(spec_path), "--can", str(binding_path), "-o", str(out)]) != 0:
-                return 1
-            binary = out / "gaitspec-rt"
-            print(f"{case}: gaitspec-rt {_size(binary)}")
             spec = load_spec(spec_path)
             b = load_can_binding(spec, binding_path)
+            binary = build_runtime(spec, b, spec_path.name, binding_path.name, Path(tmp) / spec_path.stem).binary
+            print(f"{case}: gaitspec-rt {_size(binary)}")
             for transport in ("socketcand", "slcan"):
                 n = args.ticks if transport == "socketcand" else max(args.ticks // 5, 10)
                 rows.append(bench_sync(case, binary, spec, b, transport, n))

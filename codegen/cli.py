@@ -11,7 +11,7 @@ import traceback
 from collections.abc import Sequence
 from pathlib import Path
 
-from . import GENERATOR_FORMAT, __version__, cli_build, cli_can, cli_host
+from . import GENERATOR_FORMAT, __version__, cli_bench, cli_build, cli_can, cli_firmware, cli_host
 from .cli_common import (
     EXIT_BAD_INPUT,
     EXIT_BROKEN_PIPE,
@@ -215,6 +215,8 @@ def build_parser() -> argparse.ArgumentParser:
     # Further command modules (cli_*.py) register here, one line each: `cli_xxx.add_parsers(sub)`.
     cli_host.add_parsers(sub)
     cli_build.add_parsers(sub)
+    cli_firmware.add_parsers(sub)
+    cli_bench.add_parsers(sub)
     return ap
 
 

@@ -238,13 +238,8 @@ outputs:
 
 @pytest.mark.skipif(shutil.which("valgrind") is None, reason="valgrind is not installed")
 def test_generated_step_costs_at_most_1_2_of_the_hand_written_one() -> None:
-    import sys
+    from gaitspec.bench import step_cost
 
-    sys.path.insert(0, str(ROOT / "bench"))
-    try:
-        import step_cost
-    finally:
-        sys.path.pop(0)
     rows = step_cost.run(ticks=1500)
     for r in rows:
         assert r["same"], f"{r['case']}: the hand-written and the generated step disagree"

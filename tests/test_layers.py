@@ -33,7 +33,7 @@ def test_ci_checks_the_contract_before_the_tests() -> None:
 def _copy(tmp: Path) -> Path:
     """The package's sources (no data) and the contract, as another checkout."""
     skip = shutil.ignore_patterns("__pycache__", "data", "*.csv", "*.png")
-    for folder in ("codegen", "python_sim", "spec"):
+    for folder in ("codegen", "python_sim", "spec", "bench"):
         shutil.copytree(ROOT / folder, tmp / folder, ignore=skip)
     shutil.copy(ROOT / ".importlinter", tmp / ".importlinter")
     return tmp
