@@ -8,8 +8,12 @@ MEMORY
 
 ENTRY(Reset_Handler)
 
-/* The stack grows down from the top of RAM; the vector table's first word points here. */
+/* The stack grows down from the top of RAM; the vector table's first word points here.
+ * __stack_limit bounds it (the fault handlers read a stacked frame only inside the stack); the
+ * link fails when .data and .bss reach into it. */
 __stack_top = ORIGIN(RAM) + LENGTH(RAM);
+__stack_size = 16K;
+__stack_limit = __stack_top - __stack_size;
 
 SECTIONS
 {
@@ -44,3 +48,5 @@ SECTIONS
         __bss_end = .;
     } > RAM
 }
+
+ASSERT(__bss_end <= __stack_limit, "RAM: .data and .bss overlap the stack")

@@ -1,6 +1,8 @@
 /* Minimal Cortex-M4F startup for QEMU `-M mps2-an386`: the vector table, and a reset handler
  * that enables the FPU, copies .data from flash, zeroes .bss and runs main(). newlib's crt0
- * (rdimon) has no Cortex-M vector table, hence this file. No interrupts are enabled. */
+ * (rdimon) has no Cortex-M vector table, hence this file. No interrupts are enabled. Shared by
+ * the trace runner (main.c) and the firmware (fw_main.c); other boards' linker scripts place
+ * this table too and provide the same symbols. */
 #include <stdint.h>
 
 #include "semihosting.h"
@@ -17,6 +19,19 @@ extern uint32_t __data_start, __data_end, __data_load, __bss_start, __bss_end;
 void Reset_Handler(void);
 static void Fault_Handler(void);
 
+/* Weak: the trace runner keeps Fault_Handler for every exception; the firmware's fw_fault.c
+ * defines the strong handlers (safe frames first, then the report). */
+#define WEAK_HANDLER(name) void name(void) __attribute__((weak, alias("Fault_Handler")))
+WEAK_HANDLER(NMI_Handler);
+WEAK_HANDLER(HardFault_Handler);
+WEAK_HANDLER(MemManage_Handler);
+WEAK_HANDLER(BusFault_Handler);
+WEAK_HANDLER(UsageFault_Handler);
+WEAK_HANDLER(SVC_Handler);
+WEAK_HANDLER(DebugMon_Handler);
+WEAK_HANDLER(PendSV_Handler);
+WEAK_HANDLER(SysTick_Handler);
+
 /* The first word is the initial stack pointer, the rest handler addresses: a union keeps both
  * in one table without converting an object pointer to a function pointer. */
 typedef union {
@@ -27,20 +42,20 @@ typedef union {
 __attribute__((section(".vectors"), used)) static const vector_entry vectors[16] = {
     {.stack = &__stack_top},
     {.handler = Reset_Handler},
-    {.handler = Fault_Handler}, /* NMI */
-    {.handler = Fault_Handler}, /* HardFault */
-    {.handler = Fault_Handler}, /* MemManage */
-    {.handler = Fault_Handler}, /* BusFault */
-    {.handler = Fault_Handler}, /* UsageFault (also: a float instruction with the FPU off) */
+    {.handler = NMI_Handler},
+    {.handler = HardFault_Handler},
+    {.handler = MemManage_Handler},
+    {.handler = BusFault_Handler},
+    {.handler = UsageFault_Handler}, /* (also: a float instruction with the FPU off) */
     {.handler = 0},
     {.handler = 0},
     {.handler = 0},
     {.handler = 0},
-    {.handler = Fault_Handler}, /* SVCall */
-    {.handler = Fault_Handler}, /* DebugMon */
+    {.handler = SVC_Handler},
+    {.handler = DebugMon_Handler},
     {.handler = 0},
-    {.handler = Fault_Handler}, /* PendSV */
-    {.handler = Fault_Handler}, /* SysTick: never enabled as an interrupt */
+    {.handler = PendSV_Handler},
+    {.handler = SysTick_Handler}, /* never enabled as an interrupt */
 };
 
 /* Any exception means the program is broken: say so and fail the run. */
