@@ -52,8 +52,9 @@ void fw_fault_enter(const uint32_t *frame, uint32_t code) __attribute__((noretur
 
 void fw_fault_enter(const uint32_t *frame, uint32_t code)
 {
+    static const char *const names[] = {"", "", "NMI", "HardFault", "MemManage", "BusFault", "UsageFault"};
     fw_fault_target *t = g_target;
-    char line[96];
+    char line[120];
     char *at;
     uint32_t pc = 0u;
     g_target = 0;
@@ -67,8 +68,10 @@ void fw_fault_enter(const uint32_t *frame, uint32_t code)
     if ((const uint32_t *)&__stack_limit <= frame && frame + 8 <= (const uint32_t *)&__stack_top) {
         pc = frame[6];
     }
-    at = fw_put_str(line, "gs-fw: fault ");
-    at = fw_put_u64(at, code);
+    /* not a "gs-fw: " line (those are the summary's name-number pairs) */
+    at = fw_put_str(line, "gs-fw-fault: ");
+    at = fw_put_str(at, code < sizeof names / sizeof names[0] ? names[code] : "exception");
+    at = fw_put_u64(fw_put_str(at, " "), code);
     at = fw_put_hex(fw_put_str(at, " cfsr "), SCB_CFSR, 8u);
     at = fw_put_hex(fw_put_str(at, " hfsr "), SCB_HFSR, 8u);
     at = fw_put_hex(fw_put_str(at, " mmfar "), SCB_MMFAR, 8u);

@@ -12,8 +12,9 @@
  * safe frames go out, the summary line is printed and the board ends the run with the input's
  * status:
  *   gs-fw: ticks N step_cycles S tick_cycles T step_max A tick_max B
- *   gs-fw: frames rx R tx X tx_refused F rx_lost L overruns O fault_bits 0xBITS
- * (cycles in gs_board_cycles units: sums over the run and the largest single tick).
+ *   gs-fw: rx R tx X tx_refused F rx_lost L overruns O fault_bits BITS
+ * (cycles in gs_board_cycles units: sums over the run and the largest single tick; every
+ * gs-fw: line is name-number pairs in decimal, so one reader parses both).
  *
  * The step alone is timed by linking with -Wl,--wrap=<spec>_step: the call from gs_core_tick
  * then lands in the wrapper below, which reads gs_board_cycles around the real step. A link
@@ -188,12 +189,12 @@ static void print_summary(const fw_run *r)
     at = fw_put_str(at, "\n");
     *at = '\0';
     gs_board_print(line);
-    at = fw_put_u64(fw_put_str(line, "gs-fw: frames rx "), r->t.core.n.frames);
+    at = fw_put_u64(fw_put_str(line, "gs-fw: rx "), r->t.core.n.frames);
     at = fw_put_u64(fw_put_str(at, " tx "), r->tx);
     at = fw_put_u64(fw_put_str(at, " tx_refused "), r->tx_refused);
     at = fw_put_u64(fw_put_str(at, " rx_lost "), r->rx_lost);
     at = fw_put_u64(fw_put_str(at, " overruns "), r->overruns);
-    at = fw_put_hex(fw_put_str(at, " fault_bits 0x"), r->t.core.seen, 8u);
+    at = fw_put_u64(fw_put_str(at, " fault_bits "), r->t.core.seen);
     at = fw_put_str(at, "\n");
     *at = '\0';
     gs_board_print(line);
