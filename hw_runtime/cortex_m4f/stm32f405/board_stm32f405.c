@@ -1,0 +1,470 @@
+/* The STM32F405 board (QEMU `-M netduinoplus2`; RM0090): gs_board.h implemented with
+ *   clock     hardware: PLL to SYSCLK 168 MHz, AHB 168, APB1 42 (CAN), APB2 84 MHz, from the
+ *             crystal when GS_STM32_HSE_HZ is given (what CAN needs: HSI is only 1 % accurate)
+ *             or from HSI 16 MHz; should the PLL not lock, the board stays on HSI 16 MHz and
+ *             derives SysTick and the bit timing from that.
+ *             QEMU (-DGS_SEMIHOST): clock-free start, RCC untouched. QEMU 7.2 does not model
+ *             this RCC (its registers read 0, a PLL would never report ready) and runs the core
+ *             and SysTick at a fixed 168 MHz, so the code assumes 168 MHz there.
+ *   time      SysTick at the core clock, polled and extended to 32 bits in software (no
+ *             interrupt: one read per 2^24 counts, 99.9 ms at 168 MHz, is enough, and the main
+ *             loop reads it continuously); under -icount shift=0 one count is 1000/168
+ *             instructions;
+ *   CAN       hardware: bxcan.c on CAN1, PB8 RX / PB9 TX (AF9), GS_CAN_BITRATE (1 Mbit/s if not
+ *             given), with a software queue in front of the three mailboxes;
+ *             -DGS_CAN_SEMIHOST: can_semihost.c (QEMU has no bxCAN model);
+ *   watchdog  IWDG on the ~32 kHz LSI, GS_FW_WDOG_TICKS tick periods. QEMU's netduinoplus2
+ *             does not model the IWDG: the writes go nowhere and nothing resets a hung run;
+ *   fault/exit  -DGS_SEMIHOST: flush the frame file, exit status over semihosting; hardware:
+ *             the queued frames out (bounded wait), then a system reset (SCB AIRCR). */
+#include "gs_board.h"
+
+#include "bxcan.h"
+#include "gs_spec.h"
+#include "stm32f405_regs.h"
+#include "systick.h"
+
+#ifdef GS_CAN_SEMIHOST
+#include "can_semihost.h"
+#endif
+#ifdef GS_SEMIHOST
+#include "semihosting.h"
+#endif
+
+#ifndef GS_CAN_BITRATE
+#define GS_CAN_BITRATE 1000000u
+#endif
+
+/* Watchdog timeout in tick periods (nominal LSI): the LSI may run from 17 to 47 kHz, so the
+ * real timeout is 0.68x to 1.9x this; 5 periods keep above three. */
+#ifndef GS_FW_WDOG_TICKS
+#define GS_FW_WDOG_TICKS 5u
+#endif
+
+#define HZ_168MHZ 168000000u
+#define HZ_HSI 16000000u
+#define CLOCK_POLLS 100000u /* ready-bit reads before a clock is declared absent */
+#define CAN_POLLS 100000u   /* MSR reads for a bxCAN mode change (11 recessive bits: 11 us) */
+#define LSI_HZ 32000u
+#define TXQ_LEN 32u /* GS_CORE_MAX_TX: one tick's frames even when no mailbox is free */
+#define FAULT_DRAIN_US 5000u /* 32 frames take about 4.3 ms at 1 Mbit/s */
+
+/* A queued frame: classic CAN only, 16 bytes instead of gs_frame's 72. */
+typedef struct {
+    uint32_t id;
+    uint8_t len;
+    uint8_t flags;
+    uint8_t data[8];
+} txq_entry;
+
+/* The board's peripheral state. */
+typedef struct {
+    uint32_t core_hz;
+    uint32_t counts_per_us;
+    uint32_t last_cvr; /* SysTick at the last read (it counts down) */
+    uint32_t counts;   /* SysTick counts since init, wrapping at 2^32 */
+    uint32_t us;
+    uint32_t us_rem;
+    uint32_t next_due; /* timer mode: the next tick's deadline, us */
+    uint32_t missed;
+#ifndef GS_CAN_SEMIHOST
+    bxcan can;
+    bxcan_status can_status;
+    txq_entry txq[TXQ_LEN];
+    volatile uint8_t txq_head; /* next to send */
+    volatile uint8_t txq_tail; /* next free */
+#endif
+} stm32_board;
+
+static stm32_board g_board;
+
+/* ------------------------------------------------------------------ clock */
+
+#ifndef GS_SEMIHOST
+static bool wait_set(volatile uint32_t *reg, uint32_t mask, uint32_t want)
+{
+    uint32_t k;
+    for (k = 0u; k < CLOCK_POLLS; k++) {
+        if ((*reg & mask) == want) {
+            return true;
+        }
+    }
+    return false;
+}
+
+/* PLL input 2 MHz (PLLM; RM0090 7.3.2 recommends 2 MHz against jitter), VCO 336 MHz (PLLN 168),
+ * SYSCLK 168 MHz (PLLP 2), 48 MHz for USB/SDIO (PLLQ 7). Returns the core clock in use. */
+static uint32_t clock_init(void)
+{
+    stm32_rcc_regs *rcc = STM32_RCC;
+#ifdef GS_STM32_HSE_HZ
+#if (GS_STM32_HSE_HZ % 2000000) != 0
+#error "GS_STM32_HSE_HZ must be a multiple of 2 MHz (PLL input 2 MHz)"
+#endif
+    const uint32_t pllm = (uint32_t)GS_STM32_HSE_HZ / 2000000u;
+    const uint32_t src = RCC_PLLCFGR_PLLSRC_HSE;
+    rcc->CR |= RCC_CR_HSEON;
+    if (!wait_set(&rcc->CR, RCC_CR_HSERDY, RCC_CR_HSERDY)) {
+        rcc->CR &= ~RCC_CR_HSEON;
+        return HZ_HSI;
+    }
+#else
+    const uint32_t pllm = HZ_HSI / 2000000u;
+    const uint32_t src = 0u; /* HSI */
+#endif
+    /* 5 wait states before the clock goes up (RM0090 table 10: 150-168 MHz at 2.7-3.6 V);
+     * caches and prefetch make up for them. Safe at any lower clock too. */
+    STM32_FLASH->ACR = FLASH_ACR_LATENCY_5WS | FLASH_ACR_PRFTEN | FLASH_ACR_ICEN | FLASH_ACR_DCEN;
+    if ((STM32_FLASH->ACR & 0x7u) != FLASH_ACR_LATENCY_5WS) {
+        return HZ_HSI;
+    }
+    /* AHB /1, APB1 /4 = 42 MHz (at most 42), APB2 /2 = 84 MHz (at most 84). */
+    rcc->CFGR = (0u << RCC_CFGR_HPRE_SHIFT) | (5u << RCC_CFGR_PPRE1_SHIFT) | (4u << RCC_CFGR_PPRE2_SHIFT);
+    rcc->PLLCFGR = pllm | (168u << 6) | (0u << 16) | src | (7u << 24);
+    rcc->CR |= RCC_CR_PLLON;
+    if (!wait_set(&rcc->CR, RCC_CR_PLLRDY, RCC_CR_PLLRDY)) {
+        rcc->CR &= ~RCC_CR_PLLON;
+        rcc->CFGR = 0u; /* HSI with every bus at 16 MHz */
+        return HZ_HSI;
+    }
+    rcc->CFGR = (rcc->CFGR & ~RCC_CFGR_SW_MASK) | RCC_CFGR_SW_PLL;
+    if (!wait_set(&rcc->CFGR, RCC_CFGR_SWS_MASK, RCC_CFGR_SWS_PLL)) {
+        rcc->CFGR = 0u;
+        return HZ_HSI;
+    }
+    return HZ_168MHZ;
+}
+#endif
+
+/* ------------------------------------------------------------------ time */
+
+static void time_update(void)
+{
+    const uint32_t cvr = SYST_CVR;
+    const uint32_t delta = (g_board.last_cvr - cvr) & SYST_MAX;
+    g_board.last_cvr = cvr;
+    g_board.counts += delta;
+    g_board.us_rem += delta;
+    g_board.us += g_board.us_rem / g_board.counts_per_us;
+    g_board.us_rem %= g_board.counts_per_us;
+}
+
+uint32_t gs_board_time_us(void)
+{
+    time_update();
+    return g_board.us;
+}
+
+uint32_t gs_board_cycles(void)
+{
+    time_update();
+    return g_board.counts;
+}
+
+bool gs_board_tick_due(void)
+{
+    const uint32_t now = gs_board_time_us();
+    const uint32_t late = now - g_board.next_due;
+    if (late >= 0x80000000u) {
+        return false; /* the deadline is still ahead (unsigned difference: wrap-safe) */
+    }
+    g_board.next_due += (uint32_t)GS_PERIOD_US;
+    if (late >= (uint32_t)GS_PERIOD_US) {
+        /* later than a whole period: skip to the next deadline still ahead, no burst */
+        const uint32_t skipped = late / (uint32_t)GS_PERIOD_US;
+        g_board.missed += skipped;
+        g_board.next_due += skipped * (uint32_t)GS_PERIOD_US;
+    }
+    return true;
+}
+
+uint32_t gs_board_ticks_missed(void)
+{
+    return g_board.missed;
+}
+
+/* ------------------------------------------------------------------ CAN */
+
+#ifndef GS_CAN_SEMIHOST
+#ifdef GS_BOARD_RX_IDS
+/* The binding's receive ids (BXCAN_ID_EXTENDED on 29-bit ones), e.g.
+ * -DGS_BOARD_RX_IDS=0x080,0x101: only they pass the filter banks. */
+static const uint32_t rx_ids[] = {GS_BOARD_RX_IDS};
+#define RX_IDS rx_ids
+#define N_RX_IDS (sizeof rx_ids / sizeof rx_ids[0])
+#else
+/* No list: everything passes and the glue ignores ids it does not know (counted). */
+#define RX_IDS ((const uint32_t *)0)
+#define N_RX_IDS 0u
+#endif
+
+/* CAN1 clocked, reset, and on PB8 (RX) / PB9 (TX), alternate function 9 (datasheet table 9). */
+static void can1_pins_and_clock(void)
+{
+    stm32_rcc_regs *rcc = STM32_RCC;
+    stm32_gpio_regs *gpiob = STM32_GPIOB;
+    rcc->AHB1ENR |= RCC_AHB1ENR_GPIOBEN;
+    rcc->APB1ENR |= RCC_APB1ENR_CAN1EN;
+    (void)rcc->APB1ENR; /* the enable takes effect two clocks later (RM0090 7.3.24 note) */
+    rcc->APB1RSTR |= RCC_APB1RSTR_CAN1RST; /* a known state after a warm reset through AIRCR */
+    rcc->APB1RSTR &= ~RCC_APB1RSTR_CAN1RST;
+    gpiob->AFR[1] = (gpiob->AFR[1] & ~0xFFu) | (GPIO_AF9_CAN1 << 0) | (GPIO_AF9_CAN1 << 4);
+    gpiob->OSPEEDR = (gpiob->OSPEEDR & ~(0xFu << 16)) | (GPIO_SPEED_HIGH << 18);
+    /* RX pulled up: with no transceiver the line idles recessive instead of floating. */
+    gpiob->PUPDR = (gpiob->PUPDR & ~(0xFu << 16)) | (GPIO_PUPD_UP << 16);
+    gpiob->OTYPER &= ~(1u << 9);
+    gpiob->MODER = (gpiob->MODER & ~(0xFu << 16)) | (GPIO_MODE_AF << 16) | (GPIO_MODE_AF << 18);
+}
+
+static void can1_init(uint32_t apb1_hz)
+{
+    bxcan_timing t;
+    bxcan_config cfg;
+    can1_pins_and_clock();
+    if (!bxcan_timing_for(apb1_hz, GS_CAN_BITRATE, &t)) {
+        g_board.can_status = BXCAN_ERR_TIMING;
+        return;
+    }
+    cfg.btr = bxcan_btr(&t);
+    cfg.rx_ids = RX_IDS;
+    cfg.n_rx_ids = N_RX_IDS;
+    cfg.timeout_polls = CAN_POLLS;
+    g_board.can_status = bxcan_init(&g_board.can, STM32_CAN1, &cfg);
+}
+
+/* Queued frames into free mailboxes, oldest first (TXFP keeps the mailboxes in that order). */
+static void txq_drain(void)
+{
+    while (g_board.txq_head != g_board.txq_tail && bxcan_tx_free(&g_board.can)) {
+        const txq_entry *e = &g_board.txq[g_board.txq_head];
+        gs_frame f;
+        uint8_t k;
+        f.id = e->id;
+        f.len = e->len;
+        f.flags = e->flags;
+        for (k = 0u; k < 8u; k++) {
+            f.data[k] = e->data[k];
+        }
+        (void)bxcan_transmit(&g_board.can, &f); /* checked when queued: it fits a mailbox */
+        g_board.txq_head = (uint8_t)((g_board.txq_head + 1u) % TXQ_LEN);
+    }
+}
+
+static bool in_handler_mode(void)
+{
+    uint32_t ipsr;
+    __asm__ volatile("mrs %0, ipsr" : "=r"(ipsr));
+    return ipsr != 0u;
+}
+
+/* Bounded wait for the queue and the mailboxes to empty: from a fault handler and before a
+ * reset, which would abort the safe frames still pending. */
+static void tx_flush(void)
+{
+    const uint32_t start = gs_board_time_us();
+    while (gs_board_time_us() - start < FAULT_DRAIN_US) {
+        txq_drain();
+        if (g_board.txq_head == g_board.txq_tail && (g_board.can.r->TSR & CAN_TSR_TME_ALL) == CAN_TSR_TME_ALL) {
+            return;
+        }
+    }
+}
+#endif
+
+int gs_board_can_rx(gs_frame *f)
+{
+#ifdef GS_CAN_SEMIHOST
+    return cs_rx(f);
+#else
+    if (g_board.can_status != BXCAN_OK) {
+        return 0; /* off the bus: the missing frames age, the supervisor reacts */
+    }
+    txq_drain(); /* the main loop polls here: mailboxes freed since are refilled */
+    return bxcan_receive(&g_board.can, f);
+#endif
+}
+
+bool gs_board_can_tx(const gs_frame *f)
+{
+#ifdef GS_CAN_SEMIHOST
+    return cs_tx(f);
+#else
+    uint8_t next, k;
+    txq_entry *e;
+    if (g_board.can_status != BXCAN_OK || (f->flags & GS_FRAME_FD) != 0u || f->len > 8u ||
+        f->id > ((f->flags & GS_FRAME_EXTENDED) != 0u ? GS_FRAME_EXT_MASK : GS_FRAME_STD_MASK)) {
+        return false;
+    }
+    txq_drain();
+    if (g_board.txq_head == g_board.txq_tail && bxcan_tx_free(&g_board.can)) {
+        return bxcan_transmit(&g_board.can, f); /* nothing waits before it: straight out */
+    }
+    next = (uint8_t)((g_board.txq_tail + 1u) % TXQ_LEN);
+    if (next == g_board.txq_head) {
+        return false; /* full: the caller counts it */
+    }
+    e = &g_board.txq[g_board.txq_tail];
+    e->id = f->id;
+    e->len = f->len;
+    e->flags = f->flags;
+    for (k = 0u; k < 8u; k++) {
+        e->data[k] = k < f->len ? f->data[k] : 0u;
+    }
+    g_board.txq_tail = next;
+    if (in_handler_mode()) {
+        tx_flush(); /* a fault handler: the safe frames must reach the bus before the reset */
+    }
+    return true;
+#endif
+}
+
+bool gs_board_can_fault(void)
+{
+#ifdef GS_CAN_SEMIHOST
+    return false;
+#else
+    return g_board.can_status == BXCAN_OK && bxcan_fault_entered(&g_board.can);
+#endif
+}
+
+uint32_t gs_board_rx_lost(void)
+{
+#ifdef GS_CAN_SEMIHOST
+    return 0u; /* a file loses nothing */
+#else
+    return g_board.can.rx_overruns; /* at least one frame each */
+#endif
+}
+
+int gs_board_input_status(void)
+{
+#ifdef GS_CAN_SEMIHOST
+    return cs_status();
+#else
+    return 0;
+#endif
+}
+
+void gs_board_note_tick(uint32_t tick)
+{
+#ifdef GS_CAN_SEMIHOST
+    cs_note_tick(tick);
+#else
+    (void)tick;
+#endif
+}
+
+/* ------------------------------------------------------------------ watchdog */
+
+/* IWDG: counts LSI / (4 << PR) down from RLR (12 bits); the smallest prescaler that fits the
+ * timeout keeps the finest resolution. 0xCCCC starts it (and the LSI); from then on nothing
+ * but a reset stops it. */
+static void iwdg_start(uint32_t timeout_us)
+{
+    stm32_iwdg_regs *w = STM32_IWDG;
+    uint32_t pr = 0u, reload, k;
+    uint64_t counts = (uint64_t)timeout_us * LSI_HZ / 1000000u / 4u;
+    while (counts > 4096u && pr < 6u) {
+        counts /= 2u;
+        pr++;
+    }
+    reload = counts > 4096u ? 4095u : (counts == 0u ? 0u : (uint32_t)counts - 1u);
+    w->KR = IWDG_KEY_START;
+    w->KR = IWDG_KEY_UNLOCK;
+    w->PR = pr;
+    w->RLR = reload;
+    for (k = 0u; k < CLOCK_POLLS && (w->SR & (IWDG_SR_PVU | IWDG_SR_RVU)) != 0u; k++) {
+    }
+    w->KR = IWDG_KEY_RELOAD;
+}
+
+void gs_board_watchdog_feed(void)
+{
+    STM32_IWDG->KR = IWDG_KEY_RELOAD;
+}
+
+/* ------------------------------------------------------------------ init, idle, end */
+
+void gs_board_init(void)
+{
+#ifdef GS_SEMIHOST
+    const uint32_t core_hz = HZ_168MHZ; /* QEMU's fixed SYSCLK; RCC is not modelled */
+#else
+    const uint32_t core_hz = clock_init();
+#endif
+#ifdef GS_FW_TIMER
+    const bool paced = true; /* timer mode: each tick sees its frames only */
+#else
+    const bool paced = false;
+#endif
+    g_board.core_hz = core_hz;
+    g_board.counts_per_us = core_hz / 1000000u;
+    systick_start();
+    g_board.last_cvr = SYST_CVR;
+    g_board.next_due = (uint32_t)GS_PERIOD_US;
+#ifdef GS_CAN_SEMIHOST
+    (void)cs_open(paced); /* a failure shows as the input's end with status 1 */
+#else
+    (void)paced;
+    /* APB1 is core / 4 on the PLL, the core clock itself on HSI (CFGR prescalers at /1). */
+    can1_init(core_hz == HZ_168MHZ ? core_hz / 4u : core_hz);
+#endif
+    iwdg_start(GS_FW_WDOG_TICKS * (uint32_t)GS_PERIOD_US);
+}
+
+void gs_board_idle(void)
+{
+    /* Nothing: no interrupt is enabled to end a WFI, and the bxCAN FIFOs are polled. */
+}
+
+void gs_board_print(const char *s)
+{
+#ifdef GS_SEMIHOST
+    sh_write0(s);
+#else
+    (void)s; /* no console on this board */
+#endif
+}
+
+#ifndef GS_SEMIHOST
+__attribute__((noreturn)) static void system_reset(void)
+{
+    __asm__ volatile("dsb" ::: "memory");
+    SCB_AIRCR = SCB_AIRCR_VECTKEY | SCB_AIRCR_SYSRESETREQ;
+    __asm__ volatile("dsb" ::: "memory");
+    for (;;) {
+    }
+}
+#endif
+
+void gs_board_fault(uint32_t code)
+{
+#ifdef GS_CAN_SEMIHOST
+    (void)cs_flush(); /* the safe frames reach the host before the run ends */
+#else
+    tx_flush();
+#endif
+#ifdef GS_SEMIHOST
+    sh_exit(64 + (int)code);
+#else
+    (void)code;
+    system_reset();
+#endif
+}
+
+void gs_board_exit(int status)
+{
+#ifdef GS_CAN_SEMIHOST
+    if (cs_flush() != CS_OK && status == 0) {
+        status = CS_IO_ERROR;
+    }
+#else
+    tx_flush();
+#endif
+#ifdef GS_SEMIHOST
+    sh_exit(status);
+#else
+    (void)status;
+    system_reset();
+#endif
+}
