@@ -14,6 +14,7 @@ typedef struct {
     int status;
     bool paced;
     bool in_end;     /* gs_frames.in exhausted: what is left in `inbuf` is all there is */
+    bool in_cut;     /* the file ended inside a record: malformed once the whole ones are used */
     uint32_t tick;   /* the core's tick (cs_note_tick) */
     unsigned in_len; /* bytes in inbuf */
     unsigned in_pos; /* next record in inbuf */
@@ -118,6 +119,10 @@ static bool fill(void)
     if (g_cs.in_pos < g_cs.in_len) {
         return true;
     }
+    if (g_cs.in_cut) {
+        fail(CS_MALFORMED);
+        return false;
+    }
     if (!g_cs.opened || g_cs.in_end || g_cs.status != CS_OK) {
         return false;
     }
@@ -132,10 +137,17 @@ static bool fill(void)
         g_cs.in_end = true; /* a short read is the end of the file */
     }
     if (g_cs.in_len % CS_RECORD_SIZE != 0u) {
-        fail(CS_MALFORMED); /* a cut record: the file is not a whole number of records */
+        /* the file is not a whole number of records: use the whole ones, then say malformed */
+        g_cs.in_len -= g_cs.in_len % CS_RECORD_SIZE;
+        g_cs.in_cut = true;
+    }
+    if (g_cs.in_len == 0u) {
+        if (g_cs.in_cut) {
+            fail(CS_MALFORMED); /* nothing whole was left before the cut */
+        }
         return false;
     }
-    return g_cs.in_len > 0u;
+    return true;
 }
 
 int cs_rx(gs_frame *f)

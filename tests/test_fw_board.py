@@ -1,0 +1,266 @@
+"""The Cortex-M4F firmware (hw_runtime/cortex_m4f: fw_main.c over the portable core, the
+mps2-an386 emulation board) under qemu-system-arm: a walk's CAN frames in, the bus log out.
+
+The firmware is built here from the spec's runtime-generated C and the runtime sources with
+arm-none-eabi-gcc (the firmware flags, warnings as errors, -nostdlib -lgcc, the step timed through
+-Wl,--wrap). Its frames come from gs_frames.in and go to gs_frames.out in QEMU's working folder;
+the log's commands must equal the Python model's (replay_log), and every CPU fault, and a tick
+that never ends (the watchdog), must leave the safe frames in the log and the fault's exit status.
+"""
+
+from __future__ import annotations
+
+import struct
+import subprocess
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import can
+import pytest
+
+from gaitspec import ir
+from gaitspec.backends.ccompile import run_compile_jobs
+from gaitspec.backends.runtime_build import runtime_generated
+from gaitspec.can import CanBinding, load_can_binding
+from gaitspec.sim.can.replay import replay_log
+from gaitspec.sim.native.m4f import C_FLAGS, require
+
+from .conftest import ROOT
+from .runtime_peer import FAULT, walk
+
+RUNTIME = ROOT / "hw_runtime"
+FW = RUNTIME / "cortex_m4f"
+BINDINGS = ROOT / "spec" / "bindings"
+RECORD = struct.Struct("<IBBH8s")
+EXTENDED = 0x80000000
+# Compiled once for every variant; the board, the main loop and the fault handlers take the
+# variant's defines (timer mode, a provoked fault).
+SHARED = ("core/gs_core.c", "cortex_m4f/semihosting.c", "cortex_m4f/startup.c", "cortex_m4f/can_semihost.c",
+          "cortex_m4f/fw_libc.c")
+VARIANT = ("cortex_m4f/fw_main.c", "cortex_m4f/fw_fault.c", "cortex_m4f/board_mps2.c")
+FLAGS = (*C_FLAGS, "-O2", "-ffunction-sections", "-fdata-sections", "-DGS_CAN_SEMIHOST")
+FAULTS = {2: "NMI", 3: "HardFault", 4: "MemManage", 5: "BusFault", 6: "UsageFault"}
+PROVOKE_TICK = 5  # fw_main.c's default GS_FW_PROVOKE_TICK
+
+
+@dataclass(frozen=True)
+class Firmware:
+    """One spec and binding's generated C and shared objects; `variant` links an ELF."""
+
+    spec: ir.Spec
+    binding: CanBinding
+    root: Path
+
+    def cc(self, defines: Sequence[str]) -> list[str]:
+        return ["arm-none-eabi-gcc", *FLAGS, *defines, f"-I{self.root / 'generated'}", f"-I{RUNTIME}",
+                f"-I{RUNTIME / 'core'}", f"-I{FW}"]
+
+    def variant(self, name: str, *defines: str) -> Path:
+        out = self.root / name
+        out.mkdir()
+        jobs = [[*self.cc(defines), "-c", str(RUNTIME / src), "-o", str(out / Path(src).with_suffix(".o").name)]
+                for src in VARIANT]
+        run_compile_jobs(jobs)
+        objects = sorted((self.root / "shared").glob("*.o")) + sorted(out.glob("*.o"))
+        elf = out / "fw.elf"
+        res = subprocess.run([*self.cc(defines), "-nostartfiles", "-nostdlib", "-Wl,--gc-sections",
+                              f"-Wl,--wrap={self.spec.name}_step", "-T", str(FW / "mps2_an386.ld"),
+                              *map(str, objects), "-lgcc", "-o", str(elf)], capture_output=True, text=True)
+        assert res.returncode == 0, res.stderr
+        return elf
+
+
+def build(spec: ir.Spec, binding_file: str, root: Path) -> Firmware:
+    require("arm-none-eabi-gcc", "qemu-system-arm")
+    binding = load_can_binding(spec, BINDINGS / binding_file)
+    gen = root / "generated"
+    gen.mkdir(parents=True)
+    for name, text in runtime_generated(spec, binding, "spec/carry_assist.yaml", f"spec/bindings/{binding_file}").items():
+        (gen / name).write_text(text, encoding="utf-8")
+    shared = root / "shared"
+    shared.mkdir()
+    fw = Firmware(spec, binding, root)
+    sources = [*sorted(gen.glob("*.c")), *(RUNTIME / s for s in SHARED)]
+    run_compile_jobs([[*fw.cc(()), "-c", str(s), "-o", str(shared / f"{s.stem}.o")] for s in sources])
+    return fw
+
+
+@pytest.fixture(scope="module")
+def own(tmp_path_factory: pytest.TempPathFactory, default_spec: ir.Spec) -> Firmware:
+    return build(default_spec, "can_carry_assist.yaml", tmp_path_factory.mktemp("fw_own"))
+
+
+@pytest.fixture(scope="module")
+def own_elf(own: Firmware) -> Path:
+    return own.variant("sync")
+
+
+# ---------------------------------------------------------------- frame files and runs
+
+
+def walk_records(binding: CanBinding, ticks: int, first: int = 0) -> bytes:
+    """gs_frames.in for a scripted walk: each tick's sensor frames, then its SYNC, tick field k."""
+    out = bytearray()
+    for k in range(first, first + ticks):
+        for fid, data in [*binding.encode_inputs(walk(k), k), binding.encode_sync()]:
+            out += RECORD.pack(fid | (EXTENDED if fid > 0x7FF else 0), len(data), 0, k & 0xFFFF, data.ljust(8, b"\0"))
+    return bytes(out)
+
+
+@dataclass
+class Run:
+    status: int
+    stdout: str
+    log: bytes  # gs_frames.out
+
+    def records(self) -> list[tuple[int, bool, bytes, int]]:
+        """(id, sent by the firmware, data, tick field) per record."""
+        assert len(self.log) % RECORD.size == 0
+        out = []
+        for n in range(0, len(self.log), RECORD.size):
+            word, dlc, flags, tick, data = RECORD.unpack_from(self.log, n)
+            assert dlc <= 8 and flags in (0, 1)
+            out.append((word & 0x1FFFFFFF, bool(flags & 1), bytes(data[:dlc]), tick))
+        return out
+
+    def messages(self, upto: int | None = None) -> list[can.Message]:
+        return [can.Message(arbitration_id=fid, data=data, is_extended_id=fid > 0x7FF, is_rx=not tx)
+                for fid, tx, data, _ in self.records()[:upto]]
+
+    def figures(self) -> dict[str, int]:
+        got: dict[str, int] = {}
+        for line in self.stdout.splitlines():
+            if line.startswith("gs-fw: "):
+                words = line.split()[1:]
+                got.update(zip(words[::2], map(int, words[1::2]), strict=True))
+        return got
+
+
+def run(elf: Path, cwd: Path, frames_in: bytes | None, icount: bool = True) -> Run:
+    cwd.mkdir(exist_ok=True)
+    if frames_in is not None:
+        (cwd / "gs_frames.in").write_bytes(frames_in)
+    cmd = ["qemu-system-arm", "-M", "mps2-an386", "-nographic", "-monitor", "none", "-serial", "none",
+           "-chardev", "stdio,id=semihosting", "-semihosting-config", "enable=on,target=native,chardev=semihosting",
+           "-kernel", str(elf)]
+    if icount:
+        cmd[1:1] = ["-icount", "shift=0"]
+    res = subprocess.run(cmd, cwd=cwd, stdin=subprocess.DEVNULL, capture_output=True, text=True, timeout=120)
+    out = cwd / "gs_frames.out"
+    return Run(res.returncode, res.stdout + res.stderr, out.read_bytes() if out.exists() else b"")
+
+
+def decoded(binding: CanBinding, frames: Sequence[tuple[int, bool, bytes, int]]) -> list[Any]:
+    return [binding.decode_frame(fid, data) for fid, tx, data, _ in frames if tx]
+
+
+def assert_safe_tail(binding: CanBinding, tail: Sequence[tuple[int, bool, bytes, int]]) -> None:
+    """The frames after the last completed tick: zero torque on every drive and a status with the
+    SHUTDOWN bit (and the drives' stop frames, for a protocol that has them), nothing else."""
+    torques: dict[str, float] = {}
+    status = []
+    for d in decoded(binding, tail):
+        if d.kind == "command":
+            torques.update(d.torques)
+        elif d.kind == "status":
+            status.append(d.status)
+    assert torques == {dr.name: 0.0 for dr in binding.drives}, torques
+    assert len(status) == 1 and status[0].fault_bits & FAULT["SHUTDOWN"]
+    assert all(tx for _, tx, _, _ in tail), "a frame was read after the firmware went safe"
+
+
+def sync_positions(binding: CanBinding, recs: Sequence[tuple[int, bool, bytes, int]]) -> list[int]:
+    sync_id = binding.encode_sync()[0]
+    return [n for n, (fid, tx, _, _) in enumerate(recs) if not tx and fid == sync_id]
+
+
+# ---------------------------------------------------------------- the runs
+
+
+def test_sync_walk_commands_equal_the_model_and_end_safe(own: Firmware, own_elf: Path, tmp_path: Path) -> None:
+    ticks = 300
+    frames_in = walk_records(own.binding, ticks)
+    r = run(own_elf, tmp_path, frames_in)
+    assert r.status == 0, r.stdout
+    recs = r.records()
+    # every frame read is echoed where it was consumed, in order, with its tick
+    rx = b"".join(RECORD.pack(fid | (EXTENDED if fid > 0x7FF else 0), len(d), 0, t, d.ljust(8, b"\0"))
+                  for fid, tx, d, t in recs if not tx)
+    assert rx == frames_in
+    res = replay_log(own.spec, own.binding, r.messages())
+    assert res.ticks == ticks and res.missing == 0 and res.compared >= 2 * ticks
+    assert res.first is None, str(res.first)
+    torques = [t for d in decoded(own.binding, recs) if d.kind == "command" for t in d.torques.values()]
+    assert max(abs(t) for t in torques) > 1.0  # the walk was assisted, not a run of zeros
+    # sent frames carry the tick that sent them; the safe frames come after the last tick
+    assert_safe_tail(own.binding, [rec for rec in recs if rec[3] == ticks])
+    assert {rec[3] for rec in recs if rec[1]} == set(range(ticks + 1))
+    fig = r.figures()
+    assert fig["ticks"] == ticks and fig["rx"] == len(frames_in) // RECORD.size
+    assert fig["tx_refused"] == 0 and fig["overruns"] == 0 and fig["fault_bits"] == FAULT["SHUTDOWN"]
+    # the step alone is timed inside the tick: both measured, the step the smaller part
+    assert 0 < fig["step_cycles"] < fig["tick_cycles"] and 0 < fig["step_max"] <= fig["tick_max"]
+
+
+@pytest.mark.parametrize("code", sorted(FAULTS))
+def test_a_fault_sends_the_safe_frames_and_exits_64_plus_its_number(own: Firmware, tmp_path: Path, code: int) -> None:
+    elf = own.variant(f"provoke{code}", f"-DGS_FW_PROVOKE={code}")
+    r = run(elf, tmp_path, walk_records(own.binding, 20), icount=code != 2)
+    assert r.status == 64 + code, r.stdout
+    assert f"gs-fw-fault: {FAULTS[code]} {code} " in r.stdout
+    assert "gs-fw: ticks" not in r.stdout  # the run did not reach its normal end
+    recs = r.records()
+    syncs = sync_positions(own.binding, recs)
+    assert len(syncs) == PROVOKE_TICK + 1  # the tick that faulted read its SYNC and stopped there
+    # ticks before the fault: the model's commands; without the faulted tick's SYNC, what
+    # follows must be the safe state
+    res = replay_log(own.spec, own.binding, [m for n, m in enumerate(r.messages()) if n < syncs[-1] or m.is_rx is False])
+    assert res.ticks == PROVOKE_TICK and res.first is None, str(res.first)
+    assert_safe_tail(own.binding, recs[syncs[-1] + 1:])
+
+
+def test_a_malformed_frame_file_exits_2_after_the_safe_frames(own: Firmware, own_elf: Path, tmp_path: Path) -> None:
+    good = walk_records(own.binding, 10)
+    bad = bytearray(walk_records(own.binding, 1, first=10))
+    bad[4] = 9  # dlc 9: no classic frame
+    r = run(own_elf, tmp_path / "dlc", good + bytes(bad))
+    assert r.status == 2, r.stdout
+    recs = r.records()
+    res = replay_log(own.spec, own.binding, r.messages())
+    assert res.ticks == 10 and res.first is None, str(res.first)
+    assert_safe_tail(own.binding, [rec for rec in recs if rec[3] == 10])
+    cut = run(own_elf, tmp_path / "cut", good + bytes(bad[:5]))
+    assert cut.status == 2 and cut.figures()["ticks"] == 10
+
+
+def test_without_a_frame_file_the_run_is_an_io_error(own_elf: Path, tmp_path: Path) -> None:
+    r = run(own_elf, tmp_path, None)
+    assert r.status == 1 and r.figures()["ticks"] == 0
+
+
+def test_timer_mode_ticks_on_its_own_clock_with_the_same_commands(own: Firmware, tmp_path: Path) -> None:
+    # Without -icount the emulated clock is the host's: 60 ticks of 10 ms take 0.6 s. A tick the
+    # host delayed is an overrun with zero torque, which replay_log accepts only with the
+    # OVERRUN bit in the next status.
+    elf = own.variant("timer", "-DGS_FW_TIMER")
+    ticks = 60
+    r = run(elf, tmp_path, walk_records(own.binding, ticks), icount=False)
+    assert r.status == 0, r.stdout
+    res = replay_log(own.spec, own.binding, r.messages())
+    assert r.figures()["ticks"] == ticks and res.ticks == ticks and res.missing == 0
+    assert res.first is None, str(res.first)
+
+
+def test_ak_drives_get_their_start_frames_first_and_stop_frames_last(default_spec: ir.Spec, tmp_path: Path) -> None:
+    ak = build(default_spec, "can_carry_assist_ak.yaml", tmp_path / "ak")
+    r = run(ak.variant("sync"), tmp_path / "run", walk_records(ak.binding, 30))
+    assert r.status == 0, r.stdout
+    recs = r.records()
+    enter, stop = bytes.fromhex("ffffffffffffff" "fc"), bytes.fromhex("ffffffffffffff" "fd")
+    drives = len(ak.binding.drives)
+    assert [(tx, d) for _, tx, d, _ in recs[:drives]] == [(True, enter)] * drives  # before any frame is read
+    assert [(tx, d) for _, tx, d, _ in recs[-drives:]] == [(True, stop)] * drives
+    res = replay_log(default_spec, ak.binding, r.messages())
+    assert res.ticks == 30 and res.first is None, str(res.first)
