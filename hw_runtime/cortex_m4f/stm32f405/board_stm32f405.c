@@ -19,10 +19,16 @@
  *             the queued frames out (bounded wait), then a system reset (SCB AIRCR). */
 #include "gs_board.h"
 
+/* Frames from semihosted files mean a run under QEMU: semihosting for the rest too (console,
+ * exit status) and QEMU's fixed clock, even when only -DGS_CAN_SEMIHOST was given. */
+#if defined(GS_CAN_SEMIHOST) && !defined(GS_SEMIHOST)
+#define GS_SEMIHOST 1
+#endif
+
 #include "bxcan.h"
+#include "fw_clock.h"
 #include "gs_spec.h"
 #include "stm32f405_regs.h"
-#include "systick.h"
 
 #ifdef GS_CAN_SEMIHOST
 #include "can_semihost.h"
@@ -60,13 +66,7 @@ typedef struct {
 /* The board's peripheral state. */
 typedef struct {
     uint32_t core_hz;
-    uint32_t counts_per_us;
-    uint32_t last_cvr; /* SysTick at the last read (it counts down) */
-    uint32_t counts;   /* SysTick counts since init, wrapping at 2^32 */
-    uint32_t us;
-    uint32_t us_rem;
-    uint32_t next_due; /* timer mode: the next tick's deadline, us */
-    uint32_t missed;
+    fw_clock clock; /* SysTick extended to 32 bits, and the timer-mode tick grid */
 #ifndef GS_CAN_SEMIHOST
     bxcan can;
     bxcan_status can_status;
@@ -138,49 +138,26 @@ static uint32_t clock_init(void)
 
 /* ------------------------------------------------------------------ time */
 
-static void time_update(void)
-{
-    const uint32_t cvr = SYST_CVR;
-    const uint32_t delta = (g_board.last_cvr - cvr) & SYST_MAX;
-    g_board.last_cvr = cvr;
-    g_board.counts += delta;
-    g_board.us_rem += delta;
-    g_board.us += g_board.us_rem / g_board.counts_per_us;
-    g_board.us_rem %= g_board.counts_per_us;
-}
-
 uint32_t gs_board_time_us(void)
 {
-    time_update();
-    return g_board.us;
+    fw_clock_update(&g_board.clock);
+    return g_board.clock.us;
 }
 
 uint32_t gs_board_cycles(void)
 {
-    time_update();
-    return g_board.counts;
+    fw_clock_update(&g_board.clock);
+    return g_board.clock.counts;
 }
 
 bool gs_board_tick_due(void)
 {
-    const uint32_t now = gs_board_time_us();
-    const uint32_t late = now - g_board.next_due;
-    if (late >= 0x80000000u) {
-        return false; /* the deadline is still ahead (unsigned difference: wrap-safe) */
-    }
-    g_board.next_due += (uint32_t)GS_PERIOD_US;
-    if (late >= (uint32_t)GS_PERIOD_US) {
-        /* later than a whole period: skip to the next deadline still ahead, no burst */
-        const uint32_t skipped = late / (uint32_t)GS_PERIOD_US;
-        g_board.missed += skipped;
-        g_board.next_due += skipped * (uint32_t)GS_PERIOD_US;
-    }
-    return true;
+    return fw_clock_tick_due(&g_board.clock);
 }
 
 uint32_t gs_board_ticks_missed(void)
 {
-    return g_board.missed;
+    return g_board.clock.missed;
 }
 
 /* ------------------------------------------------------------------ CAN */
@@ -398,10 +375,7 @@ void gs_board_init(void)
     const bool paced = false;
 #endif
     g_board.core_hz = core_hz;
-    g_board.counts_per_us = core_hz / 1000000u;
-    systick_start();
-    g_board.last_cvr = SYST_CVR;
-    g_board.next_due = (uint32_t)GS_PERIOD_US;
+    fw_clock_start(&g_board.clock, core_hz / 1000000u, (uint32_t)GS_PERIOD_US);
 #ifdef GS_CAN_SEMIHOST
     (void)cs_open(paced); /* a failure shows as the input's end with status 1 */
 #else
