@@ -55,12 +55,16 @@ def link(fw: Firmware, name: str, *defines: str) -> Path:
     return elf
 
 
+def qemu_cmd(elf: Path) -> list[str]:
+    return ["qemu-system-arm", "-icount", "shift=0", "-M", "netduinoplus2", "-nographic", "-monitor", "none",
+            "-serial", "none", "-chardev", "stdio,id=semihosting",
+            "-semihosting-config", "enable=on,target=native,chardev=semihosting", "-kernel", str(elf)]
+
+
 def run(elf: Path, cwd: Path, frames_in: bytes) -> Run:
     cwd.mkdir(exist_ok=True)
     (cwd / "gs_frames.in").write_bytes(frames_in)
-    cmd = ["qemu-system-arm", "-icount", "shift=0", "-M", "netduinoplus2", "-nographic", "-monitor", "none",
-           "-serial", "none", "-chardev", "stdio,id=semihosting",
-           "-semihosting-config", "enable=on,target=native,chardev=semihosting", "-kernel", str(elf)]
+    cmd = qemu_cmd(elf)
     res = subprocess.run(cmd, cwd=cwd, stdin=subprocess.DEVNULL, capture_output=True, text=True, timeout=120)
     out = cwd / "gs_frames.out"
     return Run(res.returncode, res.stdout + res.stderr, out.read_bytes() if out.exists() else b"")
@@ -146,3 +150,18 @@ def test_hardware_build_links_with_bxcan_and_fits_the_part(own: Firmware) -> Non
     res = subprocess.run(["arm-none-eabi-size", "-A", str(elf)], capture_output=True, text=True, check=True)
     sizes = {w[0]: int(w[1]) for w in (line.split() for line in res.stdout.splitlines()) if len(w) >= 3 and w[0].startswith(".")}
     assert sizes[".text"] < 1024 * 1024 and sizes[".data"] + sizes[".bss"] < 128 * 1024 - 16 * 1024
+
+
+def test_under_qemu_the_bxcan_build_finds_no_controller_and_says_so(own: Firmware, tmp_path: Path) -> None:
+    # The hardware CAN path on the emulated core: QEMU's netduinoplus2 has no bxCAN (its registers
+    # read 0), so INRQ is never acknowledged; the driver's poll budget must end the wait and the
+    # board report it, then run on off the bus (no watchdog in QEMU ends that: the run is stopped).
+    elf = link(own, "bxcan_in_qemu", "-UGS_CAN_SEMIHOST", "-DGS_SEMIHOST")
+    cmd = qemu_cmd(elf)
+    try:
+        res = subprocess.run(cmd, cwd=tmp_path, stdin=subprocess.DEVNULL, capture_output=True, timeout=3)
+        out = res.stdout
+    except subprocess.TimeoutExpired as exc:
+        out = exc.stdout or b""
+    assert b"stm32f405: bxCAN off the bus: INAK never set (no controller or no clock)\n" in out, out
+    assert b"gs-fw-fault" not in out

@@ -51,7 +51,7 @@
 #define HZ_HSI 16000000u
 #define CLOCK_POLLS 100000u /* ready-bit reads before a clock is declared absent */
 #define CAN_POLLS 100000u   /* MSR reads for a bxCAN mode change (11 recessive bits: 11 us) */
-#define LSI_HZ 32000u
+#define IWDG_US_PER_COUNT 125u /* prescaler 4 on the nominal 32 kHz LSI */
 #define TXQ_LEN 32u /* GS_CORE_MAX_TX: one tick's frames even when no mailbox is free */
 #define FAULT_DRAIN_US 5000u /* 32 frames take about 4.3 ms at 1 Mbit/s */
 
@@ -70,6 +70,7 @@ typedef struct {
 #ifndef GS_CAN_SEMIHOST
     bxcan can;
     bxcan_status can_status;
+    bool can_fault_pending; /* the controller never joined the bus: one transport fault */
     txq_entry txq[TXQ_LEN];
     volatile uint8_t txq_head; /* next to send */
     volatile uint8_t txq_tail; /* next free */
@@ -209,6 +210,24 @@ static void can1_init(uint32_t apb1_hz)
     g_board.can_status = bxcan_init(&g_board.can, STM32_CAN1, &cfg);
 }
 
+/* Why CAN1 is off the bus, for the operator (QEMU: its registers read 0, INAK never comes). */
+static const char *can_status_text(bxcan_status st)
+{
+    switch (st) {
+    case BXCAN_ERR_TIMING:
+        return "stm32f405: bxCAN off the bus: no bit timing for this clock\n";
+    case BXCAN_ERR_FILTERS:
+        return "stm32f405: bxCAN off the bus: receive ids do not fit the filter banks\n";
+    case BXCAN_ERR_INIT_TIMEOUT:
+        return "stm32f405: bxCAN off the bus: INAK never set (no controller or no clock)\n";
+    case BXCAN_ERR_NORMAL_TIMEOUT:
+        return "stm32f405: bxCAN off the bus: no 11 recessive bits (bus dominant or no transceiver)\n";
+    case BXCAN_OK:
+    default:
+        return "";
+    }
+}
+
 /* Queued frames into free mailboxes, oldest first (TXFP keeps the mailboxes in that order). */
 static void txq_drain(void)
 {
@@ -300,6 +319,10 @@ bool gs_board_can_fault(void)
 #ifdef GS_CAN_SEMIHOST
     return false;
 #else
+    if (g_board.can_fault_pending) {
+        g_board.can_fault_pending = false;
+        return true;
+    }
     return g_board.can_status == BXCAN_OK && bxcan_fault_entered(&g_board.can);
 #endif
 }
@@ -340,12 +363,12 @@ static void iwdg_start(uint32_t timeout_us)
 {
     stm32_iwdg_regs *w = STM32_IWDG;
     uint32_t pr = 0u, reload, k;
-    uint64_t counts = (uint64_t)timeout_us * LSI_HZ / 1000000u / 4u;
+    uint32_t counts = timeout_us / IWDG_US_PER_COUNT; /* 32-bit: no 64-bit helper from libgcc */
     while (counts > 4096u && pr < 6u) {
         counts /= 2u;
         pr++;
     }
-    reload = counts > 4096u ? 4095u : (counts == 0u ? 0u : (uint32_t)counts - 1u);
+    reload = counts > 4096u ? 4095u : (counts == 0u ? 0u : counts - 1u);
     w->KR = IWDG_KEY_START;
     w->KR = IWDG_KEY_UNLOCK;
     w->PR = pr;
@@ -382,6 +405,10 @@ void gs_board_init(void)
     (void)paced;
     /* APB1 is core / 4 on the PLL, the core clock itself on HSI (CFGR prescalers at /1). */
     can1_init(core_hz == HZ_168MHZ ? core_hz / 4u : core_hz);
+    if (g_board.can_status != BXCAN_OK) {
+        g_board.can_fault_pending = true;
+        gs_board_print(can_status_text(g_board.can_status));
+    }
 #endif
     iwdg_start(GS_FW_WDOG_TICKS * (uint32_t)GS_PERIOD_US);
 }
