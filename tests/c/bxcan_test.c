@@ -77,7 +77,13 @@ static void hw_reset(void)
 static void hw_step(bxcan_regs *r)
 {
     int q;
+    uint32_t m;
     hw.polls++;
+    for (m = 0u; m < 3u; m++) {
+        if ((r->TX[m].TIR & CAN_TIR_TXRQ) != 0u) {
+            r->TSR &= ~(CAN_TSR_TME0 << m); /* a pending request: the mailbox is not empty */
+        }
+    }
     if (r->BTR != hw.last_btr && (r->MSR & CAN_MSR_INAK) == 0u) {
         hw.btr_outside_init = true;
     }
@@ -118,6 +124,14 @@ static void hw_push(int q, uint32_t rir, uint32_t dlc, uint16_t time, uint32_t l
     f->rdlr = lo;
     f->rdhr = hi;
     hw_publish(q);
+}
+
+/* The frame in mailbox m went out: TXRQ cleared, TMEm set again (hw_step clears TMEm on a
+ * request). */
+static void hw_mailbox_sent(uint32_t m)
+{
+    hw.regs.TX[m].TIR &= ~CAN_TIR_TXRQ;
+    hw.regs.TSR |= CAN_TSR_TME0 << m;
 }
 
 /* ------------------------------------------------------------------ checks */
@@ -343,18 +357,16 @@ static void test_transmit_mailboxes(void)
     CHECK_EQ(hw.regs.TX[0].TDTR, 3u);
     CHECK_EQ(hw.regs.TX[0].TDLR, 0x00332211u);
     CHECK_EQ(hw.regs.TX[0].TDHR, 0u);
-    hw.regs.TSR &= ~CAN_TSR_TME0; /* the hardware took mailbox 0 */
+    CHECK_EQ(hw.regs.TSR & CAN_TSR_TME_ALL, CAN_TSR_TME_ALL & ~CAN_TSR_TME0); /* mailbox 0 taken */
     f = frame(0x1ABCDEFu, GS_FRAME_EXTENDED, 8u);
     CHECK(bxcan_transmit(&can, &f));
     CHECK_EQ(hw.regs.TX[1].TIR, (0x1ABCDEFu << 3) | CAN_IR_IDE | CAN_TIR_TXRQ);
     CHECK_EQ(hw.regs.TX[1].TDTR, 8u);
     CHECK_EQ(hw.regs.TX[1].TDLR, 0x44332211u);
     CHECK_EQ(hw.regs.TX[1].TDHR, 0x88776655u);
-    hw.regs.TSR &= ~(CAN_TSR_TME0 << 1);
     f = frame(0x7FFu, 0u, 0u);
     CHECK(bxcan_transmit(&can, &f));
     CHECK_EQ(hw.regs.TX[2].TIR, (0x7FFu << 21) | CAN_TIR_TXRQ);
-    hw.regs.TSR &= ~(CAN_TSR_TME0 << 2);
     /* all three busy */
     CHECK(!bxcan_tx_free(&can));
     f = frame(0x200u, 0u, 1u);
@@ -362,7 +374,7 @@ static void test_transmit_mailboxes(void)
     CHECK_EQ(can.tx_refused, 1u);
     CHECK_EQ(hw.regs.TX[0].TIR, (0x123u << 21) | CAN_TIR_TXRQ);
     /* mailbox 1 sent (TME1 set again): the next frame goes there */
-    hw.regs.TSR |= CAN_TSR_TME0 << 1;
+    hw_mailbox_sent(1u);
     CHECK(bxcan_transmit(&can, &f));
     CHECK_EQ(hw.regs.TX[1].TIR, (0x200u << 21) | CAN_TIR_TXRQ);
     CHECK_EQ(hw.regs.TX[1].TDTR, 1u);
@@ -503,6 +515,68 @@ static void test_bus_off_reported(void)
     CHECK(bxcan_fault_entered(&can));
 }
 
+
+/* The queue in front of the mailboxes: frames leave in the order given, the queue takes what the
+ * mailboxes cannot, a full queue refuses (counted), and draining refills freed mailboxes oldest
+ * first (with TXFP the mailboxes then send in that order too). */
+static void test_tx_queue_keeps_the_order(void)
+{
+    bxcan can = started();
+    bxcan_txq q;
+    gs_frame f;
+    uint32_t k;
+    bxcan_txq_init(&q);
+    for (k = 0u; k < 5u; k++) {
+        f = frame(0x100u + k, 0u, 1u);
+        CHECK(bxcan_txq_send(&q, &can, &f));
+    }
+    CHECK_EQ(hw.regs.TX[0].TIR >> 21, 0x100u);
+    CHECK_EQ(hw.regs.TX[1].TIR >> 21, 0x101u);
+    CHECK_EQ(hw.regs.TX[2].TIR >> 21, 0x102u);
+    CHECK(!bxcan_txq_idle(&q, &can));
+    bxcan_txq_drain(&q, &can); /* nothing free: nothing moves */
+    CHECK_EQ(hw.regs.TX[0].TIR >> 21, 0x100u);
+    hw_mailbox_sent(1u);
+    bxcan_txq_drain(&q, &can);
+    CHECK_EQ(hw.regs.TX[1].TIR, (0x103u << 21) | CAN_TIR_TXRQ); /* the oldest waiting one */
+    hw_mailbox_sent(0u);
+    hw_mailbox_sent(2u);
+    /* a new frame while 0x104 still waits goes behind it, not straight into the free mailbox */
+    f = frame(0x1FFu, 0u, 2u);
+    CHECK(bxcan_txq_send(&q, &can, &f));
+    CHECK_EQ(hw.regs.TX[0].TIR >> 21, 0x104u);
+    CHECK_EQ(hw.regs.TX[2].TIR >> 21, 0x1FFu);
+    CHECK_EQ(hw.regs.TX[2].TDTR, 2u);
+    hw_mailbox_sent(0u);
+    hw_mailbox_sent(1u);
+    hw_mailbox_sent(2u);
+    CHECK(bxcan_txq_idle(&q, &can));
+    CHECK_EQ(can.tx_refused, 0u);
+}
+
+static void test_tx_queue_full_and_refusals(void)
+{
+    bxcan can = started();
+    bxcan_txq q;
+    gs_frame f = frame(0x300u, 0u, 8u);
+    gs_frame fd = frame(0x301u, GS_FRAME_FD, 8u);
+    uint32_t k, accepted = 0u;
+    bxcan_txq_init(&q);
+    hw.regs.TSR &= ~CAN_TSR_TME_ALL; /* all three mailboxes busy: everything queues */
+    for (k = 0u; k < BXCAN_TXQ_LEN + 2u; k++) {
+        accepted += bxcan_txq_send(&q, &can, &f) ? 1u : 0u;
+    }
+    CHECK_EQ(accepted, BXCAN_TXQ_LEN - 1u);
+    CHECK_EQ(can.tx_refused, 3u);
+    CHECK(!bxcan_txq_send(&q, &can, &fd)); /* FD: refused before queueing */
+    CHECK_EQ(can.tx_refused, 4u);
+    CHECK_EQ(hw.regs.TX[0].TIR, 0u);
+    hw.regs.TSR |= CAN_TSR_TME_ALL;
+    bxcan_txq_drain(&q, &can); /* three of the queued frames, one a mailbox */
+    CHECK_EQ(hw.regs.TX[2].TIR, (0x300u << 21) | CAN_TIR_TXRQ);
+    CHECK_EQ(hw.regs.TX[2].TDHR, 0x88776655u);
+}
+
 typedef struct {
     const char *name;
     void (*run)(void);
@@ -523,6 +597,8 @@ static const test_case tests[] = {
     {"receive_extended_and_dlc", test_receive_extended_and_dlc},
     {"receive_remote_and_overrun", test_receive_remote_and_overrun},
     {"bus_off_reported", test_bus_off_reported},
+    {"tx_queue_keeps_the_order", test_tx_queue_keeps_the_order},
+    {"tx_queue_full_and_refusals", test_tx_queue_full_and_refusals},
 };
 
 int main(int argc, char **argv)

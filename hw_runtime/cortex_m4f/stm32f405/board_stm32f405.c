@@ -52,16 +52,7 @@
 #define CLOCK_POLLS 100000u /* ready-bit reads before a clock is declared absent */
 #define CAN_POLLS 100000u   /* MSR reads for a bxCAN mode change (11 recessive bits: 11 us) */
 #define IWDG_US_PER_COUNT 125u /* prescaler 4 on the nominal 32 kHz LSI */
-#define TXQ_LEN 32u /* GS_CORE_MAX_TX: one tick's frames even when no mailbox is free */
 #define FAULT_DRAIN_US 5000u /* 32 frames take about 4.3 ms at 1 Mbit/s */
-
-/* A queued frame: classic CAN only, 16 bytes instead of gs_frame's 72. */
-typedef struct {
-    uint32_t id;
-    uint8_t len;
-    uint8_t flags;
-    uint8_t data[8];
-} txq_entry;
 
 /* The board's peripheral state. */
 typedef struct {
@@ -71,9 +62,7 @@ typedef struct {
     bxcan can;
     bxcan_status can_status;
     bool can_fault_pending; /* the controller never joined the bus: one transport fault */
-    txq_entry txq[TXQ_LEN];
-    volatile uint8_t txq_head; /* next to send */
-    volatile uint8_t txq_tail; /* next free */
+    bxcan_txq txq; /* one tick's frames even when no mailbox is free */
 #endif
 } stm32_board;
 
@@ -207,6 +196,7 @@ static void can1_init(uint32_t apb1_hz)
     cfg.rx_ids = RX_IDS;
     cfg.n_rx_ids = N_RX_IDS;
     cfg.timeout_polls = CAN_POLLS;
+    bxcan_txq_init(&g_board.txq);
     g_board.can_status = bxcan_init(&g_board.can, STM32_CAN1, &cfg);
 }
 
@@ -228,24 +218,6 @@ static const char *can_status_text(bxcan_status st)
     }
 }
 
-/* Queued frames into free mailboxes, oldest first (TXFP keeps the mailboxes in that order). */
-static void txq_drain(void)
-{
-    while (g_board.txq_head != g_board.txq_tail && bxcan_tx_free(&g_board.can)) {
-        const txq_entry *e = &g_board.txq[g_board.txq_head];
-        gs_frame f;
-        uint8_t k;
-        f.id = e->id;
-        f.len = e->len;
-        f.flags = e->flags;
-        for (k = 0u; k < 8u; k++) {
-            f.data[k] = e->data[k];
-        }
-        (void)bxcan_transmit(&g_board.can, &f); /* checked when queued: it fits a mailbox */
-        g_board.txq_head = (uint8_t)((g_board.txq_head + 1u) % TXQ_LEN);
-    }
-}
-
 static bool in_handler_mode(void)
 {
     uint32_t ipsr;
@@ -258,9 +230,12 @@ static bool in_handler_mode(void)
 static void tx_flush(void)
 {
     const uint32_t start = gs_board_time_us();
+    if (g_board.can_status != BXCAN_OK) {
+        return; /* off the bus: nothing was queued (and the driver may hold no registers) */
+    }
     while (gs_board_time_us() - start < FAULT_DRAIN_US) {
-        txq_drain();
-        if (g_board.txq_head == g_board.txq_tail && (g_board.can.r->TSR & CAN_TSR_TME_ALL) == CAN_TSR_TME_ALL) {
+        bxcan_txq_drain(&g_board.txq, &g_board.can);
+        if (bxcan_txq_idle(&g_board.txq, &g_board.can)) {
             return;
         }
     }
@@ -275,7 +250,7 @@ int gs_board_can_rx(gs_frame *f)
     if (g_board.can_status != BXCAN_OK) {
         return 0; /* off the bus: the missing frames age, the supervisor reacts */
     }
-    txq_drain(); /* the main loop polls here: mailboxes freed since are refilled */
+    bxcan_txq_drain(&g_board.txq, &g_board.can); /* the main loop polls here: refill freed mailboxes */
     return bxcan_receive(&g_board.can, f);
 #endif
 }
@@ -285,32 +260,15 @@ bool gs_board_can_tx(const gs_frame *f)
 #ifdef GS_CAN_SEMIHOST
     return cs_tx(f);
 #else
-    uint8_t next, k;
-    txq_entry *e;
-    if (g_board.can_status != BXCAN_OK || (f->flags & GS_FRAME_FD) != 0u || f->len > 8u ||
-        f->id > ((f->flags & GS_FRAME_EXTENDED) != 0u ? GS_FRAME_EXT_MASK : GS_FRAME_STD_MASK)) {
+    bool queued;
+    if (g_board.can_status != BXCAN_OK) {
         return false;
     }
-    txq_drain();
-    if (g_board.txq_head == g_board.txq_tail && bxcan_tx_free(&g_board.can)) {
-        return bxcan_transmit(&g_board.can, f); /* nothing waits before it: straight out */
-    }
-    next = (uint8_t)((g_board.txq_tail + 1u) % TXQ_LEN);
-    if (next == g_board.txq_head) {
-        return false; /* full: the caller counts it */
-    }
-    e = &g_board.txq[g_board.txq_tail];
-    e->id = f->id;
-    e->len = f->len;
-    e->flags = f->flags;
-    for (k = 0u; k < 8u; k++) {
-        e->data[k] = k < f->len ? f->data[k] : 0u;
-    }
-    g_board.txq_tail = next;
+    queued = bxcan_txq_send(&g_board.txq, &g_board.can, f);
     if (in_handler_mode()) {
         tx_flush(); /* a fault handler: the safe frames must reach the bus before the reset */
     }
-    return true;
+    return queued;
 #endif
 }
 

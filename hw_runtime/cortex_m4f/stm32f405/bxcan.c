@@ -1,8 +1,8 @@
 /* bxCAN driver (see bxcan.h). References are to RM0090 rev. 19, chapter 32. */
 #include "bxcan.h"
 
-/* Called where the hardware answers: once each poll of a wait loop and after each write of a
- * write-1-to-clear bit. Nothing on the target; the host tests define it to let their register
+/* Called where the hardware answers: once each poll of a wait loop, after each write of a
+ * write-1-to-clear bit and after each transmit request. Nothing on the target; the host tests define it to let their register
  * model answer, which is how they run the handshakes step by step. */
 #ifndef BXCAN_HW_STEP
 #define BXCAN_HW_STEP(r) ((void)(r))
@@ -198,6 +198,13 @@ bool bxcan_tx_free(const bxcan *can)
     return (can->r->TSR & CAN_TSR_TME_ALL) != 0u;
 }
 
+/* A frame one mailbox can carry: classic, at most 8 bytes, an id of its kind. */
+static bool carriable(const gs_frame *f)
+{
+    const bool ext = (f->flags & GS_FRAME_EXTENDED) != 0u;
+    return (f->flags & GS_FRAME_FD) == 0u && f->len <= 8u && f->id <= (ext ? GS_FRAME_EXT_MASK : GS_FRAME_STD_MASK);
+}
+
 bool bxcan_transmit(bxcan *can, const gs_frame *f)
 {
     bxcan_regs *r = can->r;
@@ -206,8 +213,7 @@ bool bxcan_transmit(bxcan *can, const gs_frame *f)
     uint8_t data[8] = {0u, 0u, 0u, 0u, 0u, 0u, 0u, 0u};
     uint32_t m;
     uint8_t k;
-    if ((f->flags & GS_FRAME_FD) != 0u || f->len > 8u ||
-        f->id > (ext ? GS_FRAME_EXT_MASK : GS_FRAME_STD_MASK)) {
+    if (!carriable(f)) {
         can->tx_refused++;
         return false;
     }
@@ -228,6 +234,7 @@ bool bxcan_transmit(bxcan *can, const gs_frame *f)
     r->TX[m].TDLR = le32(&data[0]);
     r->TX[m].TDHR = le32(&data[4]);
     r->TX[m].TIR = id_bits(f->id, ext) | CAN_TIR_TXRQ;
+    BXCAN_HW_STEP(r); /* the request clears TMEm: the next TSR read sees the mailbox taken */
     return true;
 }
 
@@ -319,4 +326,60 @@ uint32_t bxcan_tec(const bxcan *can)
 uint32_t bxcan_rec(const bxcan *can)
 {
     return (can->r->ESR >> CAN_ESR_REC_SHIFT) & 0xFFu;
+}
+
+void bxcan_txq_init(bxcan_txq *q)
+{
+    q->head = 0u;
+    q->tail = 0u;
+}
+
+void bxcan_txq_drain(bxcan_txq *q, bxcan *can)
+{
+    while (q->head != q->tail && bxcan_tx_free(can)) {
+        const bxcan_txq_entry *e = &q->e[q->head];
+        gs_frame f;
+        uint8_t k;
+        f.id = e->id;
+        f.len = e->len;
+        f.flags = e->flags;
+        for (k = 0u; k < 8u; k++) {
+            f.data[k] = e->data[k];
+        }
+        (void)bxcan_transmit(can, &f); /* checked when queued, and a mailbox is free */
+        q->head = (uint8_t)((q->head + 1u) % BXCAN_TXQ_LEN);
+    }
+}
+
+bool bxcan_txq_send(bxcan_txq *q, bxcan *can, const gs_frame *f)
+{
+    uint8_t next, k;
+    bxcan_txq_entry *e;
+    if (!carriable(f)) {
+        can->tx_refused++;
+        return false;
+    }
+    bxcan_txq_drain(q, can);
+    if (q->head == q->tail && bxcan_tx_free(can)) {
+        return bxcan_transmit(can, f); /* nothing waits before it: straight out */
+    }
+    next = (uint8_t)((q->tail + 1u) % BXCAN_TXQ_LEN);
+    if (next == q->head) {
+        can->tx_refused++; /* full: the caller counts it and goes on */
+        return false;
+    }
+    e = &q->e[q->tail];
+    e->id = f->id;
+    e->len = f->len;
+    e->flags = f->flags;
+    for (k = 0u; k < 8u; k++) {
+        e->data[k] = k < f->len ? f->data[k] : 0u;
+    }
+    q->tail = next;
+    return true;
+}
+
+bool bxcan_txq_idle(const bxcan_txq *q, const bxcan *can)
+{
+    return q->head == q->tail && (can->r->TSR & CAN_TSR_TME_ALL) == CAN_TSR_TME_ALL;
 }

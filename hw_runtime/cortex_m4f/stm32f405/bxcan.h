@@ -90,6 +90,38 @@ bool bxcan_transmit(bxcan *can, const gs_frame *f);
 /* At least one transmit mailbox is empty (TSR TME0..2). */
 bool bxcan_tx_free(const bxcan *can);
 
+/* A software queue in front of the three mailboxes: a tick may hand over more frames than three
+ * (commands, status, heartbeat, acks), and the caller must not wait. Frames leave in the order
+ * given: straight into a mailbox while nothing waits, else behind the queued ones. The ring
+ * keeps one slot free: BXCAN_TXQ_LEN - 1 frames wait, plus three in the mailboxes. Indices are
+ * single bytes, each written once per operation, so a fault handler interrupting an operation
+ * loses or repeats at most that frame. */
+#define BXCAN_TXQ_LEN 32u
+
+typedef struct {
+    uint32_t id;
+    uint8_t len;
+    uint8_t flags;
+    uint8_t data[8];
+} bxcan_txq_entry;
+
+typedef struct {
+    bxcan_txq_entry e[BXCAN_TXQ_LEN];
+    volatile uint8_t head; /* next to send */
+    volatile uint8_t tail; /* next free */
+} bxcan_txq;
+
+void bxcan_txq_init(bxcan_txq *q);
+
+/* false (counted in can->tx_refused): a frame bxCAN cannot carry, or the queue is full. */
+bool bxcan_txq_send(bxcan_txq *q, bxcan *can, const gs_frame *f);
+
+/* Queued frames into free mailboxes, oldest first; call it whenever the main loop polls. */
+void bxcan_txq_drain(bxcan_txq *q, bxcan *can);
+
+/* Nothing queued and all three mailboxes empty: everything handed over has left. */
+bool bxcan_txq_idle(const bxcan_txq *q, const bxcan *can);
+
 /* The oldest received data frame: 1 when *f was written, 0 when both FIFOs are empty. The
  * output mailbox is released (RFOM); overruns are counted; remote frames are dropped. */
 int bxcan_receive(bxcan *can, gs_frame *f);
