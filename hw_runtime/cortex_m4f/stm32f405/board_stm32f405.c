@@ -321,7 +321,7 @@ static void iwdg_start(uint32_t timeout_us)
 {
     stm32_iwdg_regs *w = STM32_IWDG;
     uint32_t pr = 0u, reload, k;
-    uint32_t counts = timeout_us / IWDG_US_PER_COUNT; /* 32-bit: no 64-bit helper from libgcc */
+    uint32_t counts = timeout_us / IWDG_US_PER_COUNT; /* 32-bit: no 64-bit division routine from libgcc */
     while (counts > 4096u && pr < 6u) {
         counts /= 2u;
         pr++;
