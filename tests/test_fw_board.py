@@ -138,16 +138,18 @@ class Run:
         return got
 
 
-def run(elf: Path, cwd: Path, frames_in: bytes | None, icount: bool = True) -> Run:
-    cwd.mkdir(exist_ok=True)
-    if frames_in is not None:
-        (cwd / "gs_frames.in").write_bytes(frames_in)
+def qemu_command(elf: Path, icount: bool) -> list[str]:
     cmd = ["qemu-system-arm", "-M", "mps2-an386", "-nographic", "-monitor", "none", "-serial", "none",
            "-chardev", "stdio,id=semihosting", "-semihosting-config", "enable=on,target=native,chardev=semihosting",
            "-kernel", str(elf)]
-    if icount:
-        cmd[1:1] = ["-icount", "shift=0"]
-    res = subprocess.run(cmd, cwd=cwd, stdin=subprocess.DEVNULL, capture_output=True, text=True, timeout=120)
+    return [cmd[0], "-icount", "shift=0", *cmd[1:]] if icount else cmd
+
+
+def run(elf: Path, cwd: Path, frames_in: bytes | None, icount: bool = True, extra: Sequence[str] = ()) -> Run:
+    cwd.mkdir(exist_ok=True)
+    if frames_in is not None:
+        (cwd / "gs_frames.in").write_bytes(frames_in)
+    res = subprocess.run([*qemu_command(elf, icount), *extra], cwd=cwd, stdin=subprocess.DEVNULL, capture_output=True, text=True, timeout=120)
     out = cwd / "gs_frames.out"
     return Run(res.returncode, res.stdout + res.stderr, out.read_bytes() if out.exists() else b"")
 
@@ -221,6 +223,26 @@ def test_a_fault_sends_the_safe_frames_and_exits_64_plus_its_number(own: Firmwar
     assert_safe_tail(own.binding, recs[syncs[-1] + 1:])
 
 
+def test_a_hung_watchdog_handler_ends_in_the_watchdog_reset(own: Firmware, tmp_path: Path) -> None:
+    # GS_FW_PROVOKE=7: the tick hangs and so does the NMI handler of the watchdog's first expiry;
+    # only its second expiry (RESEN) ends the run, with a system reset, which -no-reboot turns
+    # into QEMU's exit (without it the firmware would boot again).
+    elf = own.variant("provoke7", "-DGS_FW_PROVOKE=7")
+    frames_in = walk_records(own.binding, 20)
+    r = run(elf, tmp_path / "reset", frames_in, icount=False, extra=("-no-reboot",))
+    assert r.status == 0 and "gs-fw" not in r.stdout, r.stdout  # no report: the reset cut it short
+    # the same run with QEMU told to report the watchdog's reset instead of doing it: it fires
+    (tmp_path / "debug").mkdir()
+    (tmp_path / "debug" / "gs_frames.in").write_bytes(frames_in)
+    with subprocess.Popen([*qemu_command(elf, icount=False), "-action", "watchdog=debug"], cwd=tmp_path / "debug",
+                          stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True) as p:
+        try:
+            assert p.stderr is not None
+            assert p.stderr.readline().strip() == "watchdog: timer fired"
+        finally:
+            p.kill()
+
+
 def test_a_malformed_frame_file_exits_2_after_the_safe_frames(own: Firmware, own_elf: Path, tmp_path: Path) -> None:
     good = walk_records(own.binding, 10)
     bad = bytearray(walk_records(own.binding, 1, first=10))
@@ -240,17 +262,29 @@ def test_without_a_frame_file_the_run_is_an_io_error(own_elf: Path, tmp_path: Pa
     assert r.status == 1 and r.figures()["ticks"] == 0
 
 
-def test_timer_mode_ticks_on_its_own_clock_with_the_same_commands(own: Firmware, tmp_path: Path) -> None:
-    # Without -icount the emulated clock is the host's: 60 ticks of 10 ms take 0.6 s. A tick the
-    # host delayed is an overrun with zero torque, which replay_log accepts only with the
-    # OVERRUN bit in the next status.
+def test_timer_mode_ticks_on_its_own_clock_and_never_reads_a_frame_early(own: Firmware, tmp_path: Path) -> None:
+    # -icount shift=7: 128 ns of emulated time per instruction, so the 10 ms between ticks pass
+    # in 78k instructions of polling and the run is deterministic (on the host's clock a delayed
+    # tick is an overrun, latched until the enable is released). Frames are stamped with their
+    # arrival time, not the tick's, so the inputs' ages differ from a SYNC run's and the
+    # commands are not compared with the model tick for tick.
     elf = own.variant("timer", "-DGS_FW_TIMER")
     ticks = 60
-    r = run(elf, tmp_path, walk_records(own.binding, ticks), icount=False)
+    frames_in = walk_records(own.binding, ticks)
+    r = run(elf, tmp_path, frames_in, icount=False, extra=("-icount", "shift=7"))
     assert r.status == 0, r.stdout
+    assert r.figures()["overruns"] == 0
+    recs = r.records()
+    echoed = [rec for rec in recs if not rec[1]]
+    assert [(fid, d) for fid, _, d, _ in echoed] == [(fid, d) for fid, _, d, _ in Run(0, "", frames_in).records()]
+    # the paced reader hands out tick k's frames only once the core has reached tick k
+    sent_for = [RECORD.unpack_from(frames_in, n)[3] for n in range(0, len(frames_in), RECORD.size)]
+    assert all(echo[3] >= k for echo, k in zip(echoed, sent_for, strict=True))
     res = replay_log(own.spec, own.binding, r.messages())
     assert r.figures()["ticks"] == ticks and res.ticks == ticks and res.missing == 0
-    assert res.first is None, str(res.first)
+    torques = [t for d in decoded(own.binding, recs) if d.kind == "command" for t in d.torques.values()]
+    assert max(abs(t) for t in torques) > 1.0
+    assert_safe_tail(own.binding, [rec for rec in recs if rec[1] and rec[3] == ticks])
 
 
 def test_ak_drives_get_their_start_frames_first_and_stop_frames_last(default_spec: ir.Spec, tmp_path: Path) -> None:

@@ -44,8 +44,9 @@ void gs_board_init(void)
 #else
     const bool paced = false;
 #endif
-    fw_clock_start(&g_clock, COUNTS_PER_US, (uint32_t)GS_PERIOD_US);
     (void)cs_open(paced); /* a failure shows as the input's end with status 1 */
+    /* the tick grid starts once the host files are open: opening them is not the first tick's */
+    fw_clock_start(&g_clock, COUNTS_PER_US, (uint32_t)GS_PERIOD_US);
     WDOG_LOCK = WDOG_UNLOCK_KEY;
     WDOG_LOAD = timeout;
     WDOG_CONTROL = WDOG_CONTROL_INTEN | WDOG_CONTROL_RESEN;

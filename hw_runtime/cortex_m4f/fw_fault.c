@@ -58,6 +58,11 @@ void fw_fault_enter(const uint32_t *frame, uint32_t code)
     char *at;
     uint32_t pc = 0u;
     g_target = 0;
+#if defined(GS_FW_PROVOKE) && GS_FW_PROVOKE == 7
+    while (code == 2u) {
+        /* test build: the watchdog's handler hangs too; its second expiry must reset */
+    }
+#endif
     if (t != 0) {
         size_t n = gs_core_safe(&t->core, t->frames, GS_CORE_MAX_TX);
         size_t i;
@@ -114,7 +119,7 @@ FAULT_HANDLER(UsageFault_Handler, 6)
 /* Test builds only: make the CPU fault the way a broken step would. */
 void fw_provoke(void)
 {
-#if GS_FW_PROVOKE == 2
+#if GS_FW_PROVOKE == 2 || GS_FW_PROVOKE == 7
     for (;;) {
         /* a tick that never completes: only the watchdog ends this */
     }
@@ -131,7 +136,7 @@ void fw_provoke(void)
 #elif GS_FW_PROVOKE == 6
     __asm__ volatile("udf #0" ::: "memory");
 #else
-#error "GS_FW_PROVOKE: 2 (hang), 3 HardFault, 4 MemManage, 5 BusFault, 6 UsageFault"
+#error "GS_FW_PROVOKE: 2 (hang), 3 HardFault, 4 MemManage, 5 BusFault, 6 UsageFault, 7 (hang, NMI too)"
 #endif
 }
 #endif

@@ -20,7 +20,8 @@ void fw_fault_attach(fw_fault_target *t);
 
 #ifdef GS_FW_PROVOKE
 /* Test builds (-DGS_FW_PROVOKE=n, n the exception number; 2: a hang the watchdog must end):
- * fault now. fw_main.c calls it in tick GS_FW_PROVOKE_TICK, in place of the step. */
+ * fault now. fw_main.c calls it in tick GS_FW_PROVOKE_TICK, before the step. 7: a hang whose
+ * watchdog NMI handler hangs as well, so that only the watchdog's reset ends it. */
 void fw_provoke(void);
 #endif
 
