@@ -23,6 +23,7 @@ TESTS = (
     "filters_accept_all_and_refusals", "transmit_mailboxes", "transmit_refuses_what_bxcan_cannot_carry",
     "receive_fifo0_release", "receive_fifo1_in_bus_order", "receive_extended_and_dlc",
     "receive_remote_and_overrun", "bus_off_reported", "tx_queue_keeps_the_order", "tx_queue_full_and_refusals",
+    "tx_abort_after_bus_off",
 )
 
 

@@ -38,6 +38,7 @@ static struct {
     uint32_t published[2]; /* RFxR as the model last set it: a difference is a driver write */
     uint32_t writes[2][8]; /* RFxR values the driver wrote, in order */
     unsigned n_writes[2];
+    uint32_t aborted; /* mailboxes whose ABRQ the model saw */
 } hw;
 
 static void hw_publish(int q)
@@ -80,6 +81,11 @@ static void hw_step(bxcan_regs *r)
     uint32_t m;
     hw.polls++;
     for (m = 0u; m < 3u; m++) {
+        if ((r->TSR & (CAN_TSR_ABRQ0 << (8u * m))) != 0u) {
+            hw.aborted |= 1u << m;
+            r->TX[m].TIR &= ~CAN_TIR_TXRQ; /* aborted: the mailbox empty again, ABRQm cleared */
+            r->TSR = (r->TSR & ~(CAN_TSR_ABRQ0 << (8u * m))) | (CAN_TSR_TME0 << m);
+        }
         if ((r->TX[m].TIR & CAN_TIR_TXRQ) != 0u) {
             r->TSR &= ~(CAN_TSR_TME0 << m); /* a pending request: the mailbox is not empty */
         }
@@ -577,6 +583,32 @@ static void test_tx_queue_full_and_refusals(void)
     CHECK_EQ(hw.regs.TX[2].TDHR, 0x88776655u);
 }
 
+/* 32.7.1 / CAN_TSR: ABRQm aborts a pending mailbox. After a bus-off the board drops what it
+ * had not sent, so no command computed before the fault goes out after the recovery (ABOM). */
+static void test_tx_abort_after_bus_off(void)
+{
+    bxcan can = started();
+    bxcan_txq q;
+    gs_frame f = frame(0x120u, 0u, 2u);
+    uint32_t k;
+    bxcan_txq_init(&q);
+    for (k = 0u; k < 5u; k++) {
+        CHECK(bxcan_txq_send(&q, &can, &f));
+    }
+    CHECK(!bxcan_bus_off(&can));
+    hw.regs.ESR = CAN_ESR_BOFF | CAN_ESR_EPVF | (255u << CAN_ESR_TEC_SHIFT);
+    CHECK(bxcan_bus_off(&can));
+    bxcan_txq_abort(&q, &can);
+    CHECK_EQ(hw.aborted, 0x7u);
+    CHECK(bxcan_txq_idle(&q, &can)); /* queue empty, TME0..2 set again */
+    CHECK_EQ(hw.regs.TX[0].TIR & CAN_TIR_TXRQ, 0u);
+    hw.regs.ESR = 0u;
+    CHECK(!bxcan_bus_off(&can));
+    f = frame(0x121u, 0u, 1u);
+    CHECK(bxcan_txq_send(&q, &can, &f)); /* after the recovery: straight into mailbox 0 */
+    CHECK_EQ(hw.regs.TX[0].TIR, (0x121u << 21) | CAN_TIR_TXRQ);
+}
+
 typedef struct {
     const char *name;
     void (*run)(void);
@@ -599,6 +631,7 @@ static const test_case tests[] = {
     {"bus_off_reported", test_bus_off_reported},
     {"tx_queue_keeps_the_order", test_tx_queue_keeps_the_order},
     {"tx_queue_full_and_refusals", test_tx_queue_full_and_refusals},
+    {"tx_abort_after_bus_off", test_tx_abort_after_bus_off},
 };
 
 int main(int argc, char **argv)

@@ -264,6 +264,13 @@ bool gs_board_can_tx(const gs_frame *f)
     if (g_board.can_status != BXCAN_OK) {
         return false;
     }
+    if (bxcan_bus_off(&g_board.can)) {
+        /* Refused, so that the firmware raises a transport fault now (zero torque, latched);
+         * what waits is dropped, so that no command from before goes out after the recovery. */
+        bxcan_txq_abort(&g_board.txq, &g_board.can);
+        g_board.can.tx_refused++;
+        return false;
+    }
     queued = bxcan_txq_send(&g_board.txq, &g_board.can, f);
     if (in_handler_mode()) {
         tx_flush(); /* a fault handler: the safe frames must reach the bus before the reset */

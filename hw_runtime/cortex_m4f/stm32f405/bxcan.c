@@ -318,6 +318,11 @@ bool bxcan_fault_entered(bxcan *can)
     return entered != 0u;
 }
 
+bool bxcan_bus_off(const bxcan *can)
+{
+    return (can->r->ESR & CAN_ESR_BOFF) != 0u;
+}
+
 uint32_t bxcan_tec(const bxcan *can)
 {
     return (can->r->ESR >> CAN_ESR_TEC_SHIFT) & 0xFFu;
@@ -382,4 +387,12 @@ bool bxcan_txq_send(bxcan_txq *q, bxcan *can, const gs_frame *f)
 bool bxcan_txq_idle(const bxcan_txq *q, const bxcan *can)
 {
     return q->head == q->tail && (can->r->TSR & CAN_TSR_TME_ALL) == CAN_TSR_TME_ALL;
+}
+
+void bxcan_txq_abort(bxcan_txq *q, bxcan *can)
+{
+    q->head = q->tail;
+    /* ABRQm are set-only; the status bits beside them are rc_w1 and written 0: untouched. */
+    can->r->TSR = CAN_TSR_ABRQ_ALL;
+    BXCAN_HW_STEP(can->r);
 }

@@ -129,6 +129,13 @@ int bxcan_receive(bxcan *can, gs_frame *f);
 /* True once each time the controller entered error-passive (EPVF) or bus-off (BOFF). */
 bool bxcan_fault_entered(bxcan *can);
 
+/* The controller is bus-off now (ESR BOFF): nothing it queues can go out until it recovers. */
+bool bxcan_bus_off(const bxcan *can);
+
+/* Drop every frame not yet sent: the queue emptied, each pending mailbox aborted (ABRQm), so
+ * that commands computed before a bus-off are not sent after the recovery. */
+void bxcan_txq_abort(bxcan_txq *q, bxcan *can);
+
 /* Transmit and receive error counters (ESR TEC, REC). */
 uint32_t bxcan_tec(const bxcan *can);
 uint32_t bxcan_rec(const bxcan *can);

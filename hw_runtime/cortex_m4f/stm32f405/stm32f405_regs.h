@@ -91,6 +91,7 @@ typedef struct {
 #define CAN_TSR_RQCP0 (1u << 0)
 #define CAN_TSR_TXOK0 (1u << 1)
 #define CAN_TSR_ABRQ0 (1u << 7)
+#define CAN_TSR_ABRQ_ALL ((1u << 7) | (1u << 15) | (1u << 23))
 #define CAN_TSR_TME0 (1u << 26)
 #define CAN_TSR_TME_ALL (7u << 26)
 
