@@ -120,6 +120,110 @@ static inline float gs_ramp(carry_assist_ramp *r, float v, bool first, uint8_t s
     return r->y;
 }
 
+/* The bits of a float (reading another union member than the one written is defined in C99). */
+typedef union {
+    float f;
+    uint32_t u;
+} gs_f32_bits;
+
+/* gs_ms_to_ticks((double)ms) without double arithmetic: ceil(ms * 100 / 1000) saturated to uint32.
+ * With an integer rate below 2^20, ms * 100 is exact in double, and rounding the quotient by 1000
+ * to double never reaches or crosses an integer (its distance to one is at least 2^-53 of it), so
+ * the double formula gives the exact ceiling, which this computes with integers. */
+static uint32_t gs_ms_to_ticks_f(float ms)
+{
+    gs_f32_bits b;
+    uint64_t k;
+    uint32_t e, hi, lo, q, r;
+    int ex;
+    if (!(ms > 0.0f)) {
+        return 0u; /* also NaN, as the double formula's !(t > 0.0) */
+    }
+    b.f = ms;
+    e = (b.u >> 23) & 0xFFu;
+    if (e == 0xFFu) {
+        return UINT32_MAX; /* +inf */
+    }
+    /* ms = m * 2^ex, m below 2^24 */
+    k = (uint64_t)((b.u & 0x7FFFFFu) | (e != 0u ? 0x800000u : 0u)) * 100u;
+    ex = (e != 0u ? (int)e : 1) - 150;
+    if (ex > 20) {
+        return UINT32_MAX; /* ms * rate >= 2^43 > 1000 * UINT32_MAX */
+    }
+    if (ex >= 0) {
+        k <<= ex;
+    } else if (ex > -64) {
+        /* ceil(k / (2^-ex * 1000)) == ceil(ceil(k / 2^-ex) / 1000) */
+        k = (k >> -ex) + ((k & ((UINT64_C(1) << -ex) - 1u)) != 0u ? 1u : 0u);
+    } else {
+        k = 1u; /* 0 < k < 2^-ex */
+    }
+    if (k > UINT64_C(1000) * 4294967294u) {
+        return UINT32_MAX;
+    }
+    /* ceil(k / 1000) in two 32-bit divisions (k < 2^42; no 64-bit division helper) */
+    hi = (uint32_t)(k >> 21);
+    lo = (uint32_t)k & 0x1FFFFFu;
+    q = hi / 1000u;
+    r = ((hi % 1000u) << 21) | lo;
+    return (q << 21) + r / 1000u + (r % 1000u != 0u ? 1u : 0u);
+}
+
+/* (float)gs_alpha((double)tau) without double arithmetic: dt / (tau + dt) with dt = 10.0 ms, rounded
+ * to double and then to float, as the double formula does. For tau below dt * 2^-26 that is 1.0f.
+ * Above, tau + dt is exact in double (tau's last bit is above the sum's last double bit, and the
+ * range check keeps tau within 2^(50 - the binary places of dt)), so both are integers over one
+ * power of two below 2^53: long division gives 54 quotient bits and a sticky bit, rounded to
+ * nearest even to the double's 53 bits, then to the float's 24. */
+static float gs_alpha_f(float tau)
+{
+    gs_f32_bits b;
+    uint64_t s, n, q, m53;
+    uint32_t keep, rem;
+    int ex, k, i;
+    if (!(tau >= 1.4901161e-07f)) {
+        return 1.0f; /* tau is 0 (or tiny): no filtering */
+    }
+    b.f = tau;
+    ex = (int)((b.u >> 23) & 0xFFu) - 150; /* tau = m * 2^ex */
+    k = -ex > 0 ? -ex : 0; /* tau and dt are integers over 2^k */
+    n = (uint64_t)10u << (k - 0);
+    s = ((uint64_t)((b.u & 0x7FFFFFu) | 0x800000u) << (ex + k)) + n;
+    ex = 0;
+    while (n < s) { /* normalise: 1 <= n / s < 2, the quotient is 2^ex * n / s */
+        n <<= 1;
+        ex--;
+    }
+    q = 0u;
+    for (i = 0; i < 54; i++) {
+        q <<= 1;
+        if (n >= s) {
+            n -= s;
+            q |= 1u;
+        }
+        n <<= 1;
+    }
+    m53 = q >> 1; /* the remainder n is the sticky bit */
+    if ((q & 1u) != 0u && (n != 0u || (m53 & 1u) != 0u)) {
+        m53++;
+    }
+    if (m53 == (UINT64_C(1) << 53)) {
+        m53 >>= 1;
+        ex++;
+    }
+    keep = (uint32_t)(m53 >> 29);
+    rem = (uint32_t)m53 & 0x1FFFFFFFu;
+    if (rem > 0x10000000u || (rem == 0x10000000u && (keep & 1u) != 0u)) {
+        keep++;
+    }
+    if (keep == 0x1000000u) {
+        keep >>= 1;
+        ex++;
+    }
+    b.u = ((uint32_t)(ex + 127) << 23) | (keep & 0x7FFFFFu);
+    return b.f;
+}
+
 void carry_assist_params_init(carry_assist_params *p)
 {
     p->framework = CARRY_ASSIST_FRAMEWORK_FOOT_SENSORS; /* spec/carry_assist.yaml:19 */
@@ -276,6 +380,139 @@ int carry_assist_set_param(carry_assist_params *p, carry_assist_param_id id, dou
         }
         p->ramp_off_ms = (float)value;
         p->ramp_off_ms__ticks = gs_ms_to_ticks((double)p->ramp_off_ms);
+        return CARRY_ASSIST_OK;
+    default:
+        return CARRY_ASSIST_EUNKNOWN;
+    }
+}
+
+int carry_assist_set_param_f(carry_assist_params *p, carry_assist_param_id id, float value)
+{
+    switch (id) {
+    case CARRY_ASSIST_PARAM_FRAMEWORK: /* spec/carry_assist.yaml:19 */
+        if (!(value >= 0.0f && value <= 2.0f) || (float)(uint8_t)value != value) {
+            return CARRY_ASSIST_ERANGE;
+        }
+        p->framework = (uint8_t)value;
+        return CARRY_ASSIST_OK;
+    case CARRY_ASSIST_PARAM_K_MYO: /* spec/carry_assist.yaml:20 */
+        if (!(value >= 0.0f && value <= 40.0f)) {
+            return CARRY_ASSIST_ERANGE;
+        }
+        p->k_myo = value;
+        return CARRY_ASSIST_OK;
+    case CARRY_ASSIST_PARAM_EMG_MAX: /* spec/carry_assist.yaml:21 */
+        if (!(value >= 0.05f && value <= 1.0f)) {
+            return CARRY_ASSIST_ERANGE;
+        }
+        p->emg_max = value;
+        return CARRY_ASSIST_OK;
+    case CARRY_ASSIST_PARAM_K_DOUBLE: /* spec/carry_assist.yaml:22 */
+        if (!(value >= 0.0f && value <= 1.0f)) {
+            return CARRY_ASSIST_ERANGE;
+        }
+        p->k_double = value;
+        return CARRY_ASSIST_OK;
+    case CARRY_ASSIST_PARAM_K_SINGLE: /* spec/carry_assist.yaml:23 */
+        if (!(value >= 0.0f && value <= 1.0f)) {
+            return CARRY_ASSIST_ERANGE;
+        }
+        p->k_single = value;
+        return CARRY_ASSIST_OK;
+    case CARRY_ASSIST_PARAM_K_SWING: /* spec/carry_assist.yaml:24 */
+        if (!(value >= 0.0f && value <= 1.0f)) {
+            return CARRY_ASSIST_ERANGE;
+        }
+        p->k_swing = value;
+        return CARRY_ASSIST_OK;
+    case CARRY_ASSIST_PARAM_FSR_ON: /* spec/carry_assist.yaml:25 */
+        if (!(value >= 0.0f && value <= 1000.0f)) {
+            return CARRY_ASSIST_ERANGE;
+        }
+        p->fsr_on = value;
+        return CARRY_ASSIST_OK;
+    case CARRY_ASSIST_PARAM_FSR_OFF: /* spec/carry_assist.yaml:26 */
+        if (!(value >= 0.0f && value <= 1000.0f)) {
+            return CARRY_ASSIST_ERANGE;
+        }
+        p->fsr_off = value;
+        return CARRY_ASSIST_OK;
+    case CARRY_ASSIST_PARAM_FSR2_ON: /* spec/carry_assist.yaml:27 */
+        if (!(value >= 0.0f && value <= 2.0f)) {
+            return CARRY_ASSIST_ERANGE;
+        }
+        p->fsr2_on = value;
+        return CARRY_ASSIST_OK;
+    case CARRY_ASSIST_PARAM_FSR2_OFF: /* spec/carry_assist.yaml:28 */
+        if (!(value >= 0.0f && value <= 2.0f)) {
+            return CARRY_ASSIST_ERANGE;
+        }
+        p->fsr2_off = value;
+        return CARRY_ASSIST_OK;
+    case CARRY_ASSIST_PARAM_FSR2_AVG_MS: /* spec/carry_assist.yaml:29 */
+        if (!(value >= 100.0f && value <= 10000.0f)) {
+            return CARRY_ASSIST_ERANGE;
+        }
+        p->fsr2_avg_ms = value;
+        p->fsr2_avg_ms__alpha = gs_alpha_f(p->fsr2_avg_ms);
+        return CARRY_ASSIST_OK;
+    case CARRY_ASSIST_PARAM_FSR2_MIN: /* spec/carry_assist.yaml:30 */
+        if (!(value >= 0.0f && value <= 1000.0f)) {
+            return CARRY_ASSIST_ERANGE;
+        }
+        p->fsr2_min = value;
+        return CARRY_ASSIST_OK;
+    case CARRY_ASSIST_PARAM_HIP_SIGN: /* spec/carry_assist.yaml:31 */
+        if (!(value >= 0.0f && value <= 1.0f) || (float)(uint8_t)value != value) {
+            return CARRY_ASSIST_ERANGE;
+        }
+        p->hip_sign = (uint8_t)value;
+        return CARRY_ASSIST_OK;
+    case CARRY_ASSIST_PARAM_STANCE_CROSS: /* spec/carry_assist.yaml:32 */
+        if (!(value >= 0.0f && value <= 1.0f) || (float)(uint8_t)value != value) {
+            return CARRY_ASSIST_ERANGE;
+        }
+        p->stance_cross = (uint8_t)value;
+        return CARRY_ASSIST_OK;
+    case CARRY_ASSIST_PARAM_PEAK_MIN: /* spec/carry_assist.yaml:33 */
+        if (!(value >= 0.0f && value <= 500.0f)) {
+            return CARRY_ASSIST_ERANGE;
+        }
+        p->peak_min = value;
+        return CARRY_ASSIST_OK;
+    case CARRY_ASSIST_PARAM_HIP_LP_MS: /* spec/carry_assist.yaml:34 */
+        if (!(value >= 0.0f && value <= 200.0f)) {
+            return CARRY_ASSIST_ERANGE;
+        }
+        p->hip_lp_ms = value;
+        p->hip_lp_ms__alpha = gs_alpha_f(p->hip_lp_ms);
+        return CARRY_ASSIST_OK;
+    case CARRY_ASSIST_PARAM_DEBOUNCE_MS: /* spec/carry_assist.yaml:35 */
+        if (!(value >= 0.0f && value <= 500.0f)) {
+            return CARRY_ASSIST_ERANGE;
+        }
+        p->debounce_ms = value;
+        p->debounce_ms__ticks = gs_ms_to_ticks_f(p->debounce_ms);
+        return CARRY_ASSIST_OK;
+    case CARRY_ASSIST_PARAM_RAMP: /* spec/carry_assist.yaml:36 */
+        if (!(value >= 0.0f && value <= 4.0f) || (float)(uint8_t)value != value) {
+            return CARRY_ASSIST_ERANGE;
+        }
+        p->ramp = (uint8_t)value;
+        return CARRY_ASSIST_OK;
+    case CARRY_ASSIST_PARAM_RAMP_ON_MS: /* spec/carry_assist.yaml:37 */
+        if (!(value >= 0.0f && value <= 500.0f)) {
+            return CARRY_ASSIST_ERANGE;
+        }
+        p->ramp_on_ms = value;
+        p->ramp_on_ms__ticks = gs_ms_to_ticks_f(p->ramp_on_ms);
+        return CARRY_ASSIST_OK;
+    case CARRY_ASSIST_PARAM_RAMP_OFF_MS: /* spec/carry_assist.yaml:38 */
+        if (!(value >= 0.0f && value <= 500.0f)) {
+            return CARRY_ASSIST_ERANGE;
+        }
+        p->ramp_off_ms = value;
+        p->ramp_off_ms__ticks = gs_ms_to_ticks_f(p->ramp_off_ms);
         return CARRY_ASSIST_OK;
     default:
         return CARRY_ASSIST_EUNKNOWN;

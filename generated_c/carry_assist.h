@@ -233,6 +233,11 @@ void carry_assist_params_init(carry_assist_params *p);
  * Call it between steps, never concurrently with a step that reads the same `p`. */
 int carry_assist_set_param(carry_assist_params *p, carry_assist_param_id id, double value);
 
+/* carry_assist_set_param for a float value, without double arithmetic where the rate allows it (a
+ * single-precision FPU then needs no soft-double helpers): for every float v, the same result code
+ * and the same bytes in `p` as carry_assist_set_param(p, id, (double)v). Same calling rules. */
+int carry_assist_set_param_f(carry_assist_params *p, carry_assist_param_id id, float value);
+
 /* Put every machine in its initial state; the next step is the first tick. */
 void carry_assist_init(carry_assist_state *s);
 

@@ -10,6 +10,7 @@ from .expressions import CExpr
 from .header import Field, Header
 from .layout import Out
 from .names import Names
+from .setter_f32 import SetterF32
 
 # Ramp shapes by code; a selector member of another name takes the cosine, as the reference
 # model's `_shape` falls through to it.
@@ -30,6 +31,7 @@ class Support:
         self.real = "float" if spec.real == "float32" else "double"
         self.helpers: set[str] = set()
         self.shapes: set[str] = set()  # ramp shapes the step can select
+        self.setter_f32 = SetterF32(spec, names, self.cite)
 
     def cite(self, loc: object) -> str:
         return f"{self.file}:{getattr(loc, 'line', 0)}"
@@ -101,6 +103,9 @@ class Support:
             ]
         if "ramp" in h:
             lines += self._shape_lines() + self._ramp_lines()
+        if lines and lines[-1] != "":
+            lines.append("")
+        lines += self.setter_f32.helper_lines()
         if lines and lines[-1] != "":
             lines.append("")
         return lines
@@ -241,7 +246,7 @@ class Support:
         out.ind = 0
         w("}")
         w()
-        return out.lines
+        return out.lines + self.setter_f32.function(self._derive, tick_names, alpha_names)
 
     def _derive(self, out: Out, p: ir.Param, ticks: set[str], alphas: set[str]) -> None:
         if p.name in ticks:
