@@ -37,22 +37,22 @@ from gaitspec.specs import bundled
 from .figures import Figure, not_measured
 
 TUNED_JSON = Path(__file__).resolve().parent / "loso_tuned.json"
-QUICK_FRAMEWORKS = ("foot_sensors",)  # --quick: the default framework only
 
 
 def figures(quick: bool) -> list[Figure]:
     """F1, events detected and timing MAE of each framework on its pooled test records (the
     spec's defaults, tuned on one subject per dataset; docs/evaluation.md)."""
     spec = load_spec(bundled("carry_assist.yaml"))
-    splits = tuple(s for s in SPLITS if not quick or s.framework in QUICK_FRAMEWORKS)
-    pooled = {r.framework: r for r in accuracy_rows(spec, splits=splits, load=bundled_loader(spec)) if r.role == "pooled"}
+    splits = () if quick else SPLITS
+    rows = accuracy_rows(spec, splits=splits, load=bundled_loader(spec)) if splits else []
+    pooled = {r.framework: r for r in rows if r.role == "pooled"}
     out: list[Figure] = []
     for split in SPLITS:
         fw, key = split.framework, f"accuracy.{split.framework}"
         what = f"{fw} on {', '.join(t.removesuffix('.csv').removesuffix('_01') for t in split.test)}"
         row = pooled.get(fw)
         if row is None:
-            why = "skipped in --quick (the default framework only)"
+            why = "skipped in --quick (the Python model over whole records takes seconds)"
             out += [not_measured(f"{key}.f1", f"F1, {what}", "%", why),
                     not_measured(f"{key}.detected", f"events detected, {what}", "events", why),
                     not_measured(f"{key}.mae_ms", f"event timing MAE, {what}", "ms", why)]

@@ -48,6 +48,8 @@ def collect(quick: bool, only: Sequence[str] = (), progress: Callable[[str], Non
             got = _source(module)(quick)
         except Exception as exc:  # one broken benchmark must not hide the others' figures
             got = [Figure(f"{module}.error", f"{module}: failed", None, "", note=f"{type(exc).__name__}: {exc}")]
+            if progress:
+                progress(f"bench: {module}: failed: {type(exc).__name__}: {exc}")
         figures.extend(got)
         if progress:
             progress(f"bench: {module}: {len(got)} figures in {time.perf_counter() - t0:.1f} s")

@@ -47,7 +47,7 @@ from .figures import Figure, at_least, not_measured
 from .peers.gait_logic import Consts, GaitPort
 
 RECORDING = "gaitpdb_GaCo01_01.csv"
-QUICK_TICKS = 600
+QUICK_TICKS = 400
 C_TARGET = 20e6
 MODEL_TARGET = 100_000.0
 
@@ -259,8 +259,8 @@ def figures(quick: bool) -> list[Figure]:
 
     # the ports, checked first on the recording and on a synthetic walk with faults
     walk = _faulty_walk(spec)
-    if quick:  # the dropout of the left insole and the enable released and pressed again
-        walk = walk.slice(1350, 1650)
+    if quick:  # the dropout of the left insole, then the enable released and pressed again
+        walk = walk.slice(1380, 1580)
     checks = [(name, tr, run_python(spec64, tr)) for name, tr in (("recording", trace), ("faulty walk", walk))]
     for key, label, make in ports:
         k = f"throughput.peer.{key}"

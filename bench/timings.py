@@ -131,7 +131,7 @@ def differential_rate(examples: int) -> tuple[float, int]:
 def figures(quick: bool) -> list[Figure]:
     figs: list[Figure] = []
     with tempfile.TemporaryDirectory() as tmp:
-        runs = [generate_and_compile(Path(tmp)) for _ in range(2 if quick else 3)]
+        runs = [generate_and_compile(Path(tmp)) for _ in range(1 if quick else 3)]
         parse, gen, cc = min(runs, key=sum)
         total = parse + gen + cc
         figs += [
@@ -142,17 +142,21 @@ def figures(quick: bool) -> list[Figure]:
             Figure("timings.generate_compile.generate_s", "  generate and write the C and the Python model", gen, "s"),
             Figure("timings.generate_compile.compile_s", "  compile the generated C (gcc -O2 -c)", cc, "s"),
         ]
-        cli_s, proc = _cli(["generate", str(bundled("carry_assist.yaml")), "-o", tmp])
-        figs.append(Figure("timings.generate_command_s", "`gaitspec generate` command, fresh interpreter", cli_s if
-                           proc.returncode == 0 else None, "s", note="interpreter start-up and imports included"
-                           if proc.returncode == 0 else f"exit {proc.returncode}: {proc.stderr.strip()[-200:]}"))
+        if quick:
+            figs.append(not_measured("timings.generate_command_s", "`gaitspec generate` command, fresh interpreter", "s",
+                                     "skipped in --quick"))
+        else:
+            cli_s, proc = _cli(["generate", str(bundled("carry_assist.yaml")), "-o", tmp])
+            figs.append(Figure("timings.generate_command_s", "`gaitspec generate` command, fresh interpreter", cli_s if
+                               proc.returncode == 0 else None, "s", note="interpreter start-up and imports included"
+                               if proc.returncode == 0 else f"exit {proc.returncode}: {proc.stderr.strip()[-200:]}"))
     try:
         import hypothesis  # noqa: F401  (the test and bench extras)
     except ImportError:
         figs.append(not_measured("timings.differential.examples_per_s", "differential examples, C against the model",
                                  "examples/s", "hypothesis is not installed: pip install -e '.[bench]'"))
     else:
-        rate, n = differential_rate(10 if quick else 40)
+        rate, n = differential_rate(5 if quick else 40)
         figs.append(Figure("timings.differential.examples_per_s", "differential examples, C against the model",
                            rate, "examples/s", note=f"{n} examples of 20-300 ticks, states and output bits compared"))
     if quick:
