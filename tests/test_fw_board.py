@@ -298,3 +298,61 @@ def test_ak_drives_get_their_start_frames_first_and_stop_frames_last(default_spe
     assert [(tx, d) for _, tx, d, _ in recs[-drives:]] == [(True, stop)] * drives
     res = replay_log(default_spec, ak.binding, r.messages())
     assert res.ticks == 30 and res.first is None, str(res.first)
+
+
+ROUND_CHECK = r"""
+#include <math.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <string.h>
+double fw_round(double x);
+void *fw_memmove(void *dst, const void *src, size_t n);
+static int differ(double a, double b) { return memcmp(&a, &b, sizeof a) != 0 && !(isnan(a) && isnan(b)); }
+int main(void)
+{
+    static const double edge[] = {0.5, -0.5, 1.5, -1.5, 2.5, 0.49999999999999994, -0.49999999999999994,
+        2.4999999999999996, 0.9999999999999999, 4503599627370495.5, 4503599627370496.0, -0.0, 0.0,
+        1e300, -1e-300, INFINITY, -INFINITY, NAN, -12.5, 3.0517578125e-05};
+    uint64_t s = 88172645463325252u;
+    long bad = 0;
+    long i;
+    char buf[8] = "abcdefg";
+    for (i = 0; i < (long)(sizeof edge / sizeof edge[0]); i++) {
+        bad += differ(fw_round(edge[i]), round(edge[i]));
+    }
+    for (i = 0; i < 2000000; i++) {
+        uint64_t u;
+        double x;
+        s ^= s << 13; s ^= s >> 7; s ^= s << 17;
+        u = s;
+        if (i & 1) { /* exponents 2^-10 .. 2^60, where rounding has work to do */
+            u = (u & 0x800FFFFFFFFFFFFFu) | ((uint64_t)(1013u + (s >> 40) % 70u) << 52);
+        }
+        memcpy(&x, &u, sizeof x);
+        bad += differ(fw_round(x), round(x));
+    }
+    fw_memmove(buf + 1, buf, 6); /* overlapping, forwards */
+    bad += strcmp(buf, "aabcdef") != 0;
+    fw_memmove(buf, buf + 1, 6); /* overlapping, backwards */
+    bad += strcmp(buf, "abcdeff") != 0;
+    printf("%ld\n", bad);
+    return bad != 0;
+}
+"""
+
+
+def test_fw_libc_round_equals_the_c_library_on_every_kind_of_double(tmp_path: Path) -> None:
+    # fw_libc.c replaces libm's round() in the image (cantools' encoders call it): it must give
+    # the very codes the Linux runtime's glibc gives. Compiled for the host under other names.
+    (tmp_path / "check.c").write_text(ROUND_CHECK, encoding="utf-8")
+    names = ["-Dround=fw_round", "-Dmemset=fw_memset", "-Dmemcpy=fw_memcpy", "-Dmemmove=fw_memmove"]
+    exe = tmp_path / "check"
+    res = subprocess.run(["cc", "-std=c99", "-O2", "-fno-builtin", "-Wall", "-Wextra", "-Werror", "-c", *names,
+                          str(FW / "fw_libc.c"), "-o", str(tmp_path / "fw_libc.o")], capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+    res = subprocess.run(["cc", "-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", str(tmp_path / "check.c"),
+                          str(tmp_path / "fw_libc.o"), "-lm", "-o", str(exe)], capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+    out = subprocess.run([str(exe)], capture_output=True, text=True)
+    assert out.returncode == 0 and out.stdout.strip() == "0", out.stdout
+

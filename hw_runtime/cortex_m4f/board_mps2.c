@@ -117,6 +117,11 @@ uint32_t gs_board_rx_lost(void)
     return 0u; /* a file loses nothing */
 }
 
+bool gs_board_can_fault(void)
+{
+    return false; /* a file has no bus to go off */
+}
+
 void gs_board_fault(uint32_t code)
 {
     (void)cs_flush(); /* the safe frames reach the host before the run ends */

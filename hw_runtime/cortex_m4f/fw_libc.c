@@ -44,25 +44,35 @@ void *memmove(void *dst, const void *src, size_t n)
     return dst;
 }
 
-/* Half-way cases away from zero, exactly as C99 round(): t = trunc(x) is exact (the cast, for
- * |x| < 2^52, where every double is an integer or has a fraction), so is x - t; compare that
- * with 0.5. Larger magnitudes, infinities and NaN are their own rounding. */
+/* Half-way cases away from zero, exactly as C99 round(), on the bits (no double-to-integer
+ * conversion: that would pull libgcc's __aeabi_d2lz into the tick and its unknown stack frame).
+ * For an exponent e in 0..51 the fraction bits are the low 52 - e; adding half of the unit
+ * above them to the magnitude and clearing them rounds half away from zero (a carry into the
+ * exponent is right: 1.5 -> 2.0). |x| < 1 gives +-0 or +-1; |x| >= 2^52, infinities and NaN are
+ * their own rounding. */
 double round(double x)
 {
-    double t;
-    double d;
-    if (!(x > -4503599627370496.0 && x < 4503599627370496.0)) {
+    uint64_t u;
+    uint64_t frac;
+    int e;
+    memcpy(&u, &x, sizeof u);
+    e = (int)((u >> 52) & 0x7FFu) - 1023;
+    if (e >= 52) {
         return x;
     }
-    t = (double)(int64_t)x;
-    d = x - t;
-    if (d >= 0.5) {
-        t += 1.0;
-    } else if (d <= -0.5) {
-        t -= 1.0;
+    if (e < 0) {
+        u &= 0x8000000000000000u;
+        if (e == -1) {
+            u |= 0x3FF0000000000000u; /* 0.5 <= |x| < 1 */
+        }
+    } else {
+        frac = 0x000FFFFFFFFFFFFFu >> e;
+        if ((u & frac) == 0u) {
+            return x; /* already an integer */
+        }
+        u += 0x0008000000000000u >> e;
+        u &= ~frac;
     }
-    if (t == 0.0 && x < 0.0) {
-        t = -0.0; /* round(-0.3) is -0.0 */
-    }
-    return t;
+    memcpy(&x, &u, sizeof x);
+    return x;
 }

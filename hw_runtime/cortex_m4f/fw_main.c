@@ -12,7 +12,7 @@
  * safe frames go out, the summary line is printed and the board ends the run with the input's
  * status:
  *   gs-fw: ticks N step_cycles S tick_cycles T step_max A tick_max B
- *   gs-fw: rx R tx X tx_refused F rx_lost L overruns O fault_bits BITS
+ *   gs-fw: rx R tx X tx_refused F rx_lost L overruns O can_faults C fault_bits BITS
  * (cycles in gs_board_cycles units: sums over the run and the largest single tick; every
  * gs-fw: line is name-number pairs in decimal, so one reader parses both).
  *
@@ -43,6 +43,7 @@ typedef struct {
     uint32_t rx_lost;      /* gs_board_rx_lost at the last look */
     uint32_t missed;       /* gs_board_ticks_missed at the last look */
     uint64_t overruns;
+    uint32_t can_faults;   /* times the controller left normal operation */
 } fw_run;
 
 /* The step wrapper (see the top). Its run is found from the state pointer, which gs_core_tick
@@ -83,12 +84,17 @@ static void send(fw_run *r, size_t n)
     }
 }
 
-/* Frames the board lost on receive are a transport fault (inputs may be stale or missing). */
+/* Frames the board lost on receive, and a controller that went bus-off or error-passive, are
+ * transport faults (inputs may be stale or missing, commands may not arrive). */
 static void check_lost(fw_run *r)
 {
     const uint32_t lost = gs_board_rx_lost();
     if (lost != r->rx_lost) {
         r->rx_lost = lost;
+        gs_core_fault(&r->t.core, GS_FAULT_TRANSPORT);
+    }
+    if (gs_board_can_fault()) {
+        r->can_faults++;
         gs_core_fault(&r->t.core, GS_FAULT_TRANSPORT);
     }
 }
@@ -125,6 +131,7 @@ static int loop_sync(fw_run *r)
     gs_frame f;
     for (;;) {
         const int got = gs_board_can_rx(&f);
+        check_lost(r);
         if (got < 0) {
             return gs_board_input_status();
         }
@@ -132,7 +139,6 @@ static int loop_sync(fw_run *r)
             gs_board_idle();
             continue;
         }
-        check_lost(r);
         {
             const uint32_t stamp = r->t.core.tick * (uint32_t)GS_PERIOD_US;
             if (gs_core_rx(&r->t.core, &f, stamp) == GS_CAN_RX_SYNC) {
@@ -152,8 +158,8 @@ static int loop_timer(fw_run *r)
     uint32_t end_tick = 0u;
     for (;;) {
         const int got = ended ? -1 : gs_board_can_rx(&f);
+        check_lost(r);
         if (got > 0) {
-            check_lost(r);
             (void)gs_core_rx(&r->t.core, &f, gs_board_time_us());
         } else if (got < 0 && !ended) {
             ended = true;
@@ -194,6 +200,7 @@ static void print_summary(const fw_run *r)
     at = fw_put_u64(fw_put_str(at, " tx_refused "), r->tx_refused);
     at = fw_put_u64(fw_put_str(at, " rx_lost "), r->rx_lost);
     at = fw_put_u64(fw_put_str(at, " overruns "), r->overruns);
+    at = fw_put_u64(fw_put_str(at, " can_faults "), r->can_faults);
     at = fw_put_u64(fw_put_str(at, " fault_bits "), r->t.core.seen);
     at = fw_put_str(at, "\n");
     *at = '\0';

@@ -100,4 +100,9 @@ int gs_board_input_status(void);
 /* Frames the board knows were lost on receive (FIFO overrun), 0 when it cannot tell. */
 uint32_t gs_board_rx_lost(void);
 
+/* True once each time the CAN controller left normal operation (bus-off, error-passive) since
+ * the last call; false otherwise and on boards without such states. Polled by the main loop;
+ * each true is one transport fault (zero torque until the operator re-enables). */
+bool gs_board_can_fault(void);
+
 #endif /* GS_BOARD_H */
