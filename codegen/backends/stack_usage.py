@@ -46,6 +46,11 @@ LIBGCC_FRAMES: Mapping[str, int] = {
     "__aeabi_idiv0": 0, "__aeabi_ldiv0": 0,
     # 64-bit division: a 16-byte frame, then __udivmoddi4's stmdb of eight registers
     "__aeabi_uldivmod": 48, "__aeabi_ldivmod": 48, "__udivmoddi4": 32,
+    # double / float to 64-bit integers (cantools' encoders): C code over dmul, dsub and d2uiz
+    "__aeabi_d2ulz": 32, "__aeabi_d2lz": 48, "__aeabi_f2ulz": 32, "__aeabi_f2lz": 40,
+    # no stack: 64-bit multiply, shifts and compares, integers to float
+    "__aeabi_lmul": 0, "__aeabi_llsl": 0, "__aeabi_llsr": 0, "__aeabi_lasr": 0, "__aeabi_lcmp": 0,
+    "__aeabi_ulcmp": 0, "__aeabi_ul2f": 0, "__aeabi_l2f": 0, "__aeabi_ui2f": 0, "__aeabi_i2f": 0,
 }
 
 _NODE = re.compile(r'^node:\s*\{\s*title:\s*"([^"]*)"\s*label:\s*"([^"]*)"')

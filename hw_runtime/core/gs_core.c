@@ -80,7 +80,7 @@ int gs_core_rx(gs_core *c, const gs_frame *f, uint32_t now_us)
     case GS_CAN_RX_PARAM:
         if (c->queued < GS_CORE_PARAM_QUEUE) {
             c->queue[c->queued].index = ev.param_index;
-            c->queue[c->queued].value = ev.param_value;
+            c->queue[c->queued].value = (gs_param_value)ev.param_value; /* exact when the DBC sends a float32 */
             c->queued++;
         } else {
             c->n.params_refused++; /* more requests in one tick than we keep: not applied */
@@ -116,7 +116,7 @@ static size_t apply_params(gs_core *c, gs_frame *frames, size_t cap)
         }
         if (n < cap) {
             /* the ack carries the value in effect afterwards: the old one when refused */
-            (void)gs_can_param_ack(r->index, rc, gs_spec_param_value(&c->params, r->index, r->value), &frames[n]);
+            (void)gs_can_param_ack(r->index, rc, gs_spec_param_value(&c->params, r->index, (double)r->value), &frames[n]);
             n++;
         }
     }

@@ -62,7 +62,7 @@ typedef struct {
 
 typedef struct {
     uint16_t index;
-    double value;
+    gs_param_value value; /* float with GS_PARAM_FLOAT32, else double (gs_spec.h) */
 } gs_param_request;
 
 typedef struct {
