@@ -1,6 +1,6 @@
 """Detection accuracy of the three frameworks on the bundled recordings (whole records).
 
-    python bench/accuracy.py [--spec SPEC] [--set NAME=VALUE ...] [--tuned JSON] [--json]
+    python -m bench.accuracy [--spec SPEC] [--set NAME=VALUE ...] [--tuned JSON] [--json]
 
 Prints three Markdown tables (matching rules: docs/evaluation.md):
 

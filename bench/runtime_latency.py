@@ -13,7 +13,7 @@ Builds gaitspec-rt with `gaitspec build` for the default spec (100 Hz) and, when
 
 Wall-clock figures on a shared 2-core machine are indicative, not a specification.
 
-    python bench/runtime_latency.py [--seconds S] [--ticks N]
+    python -m bench.runtime_latency [--seconds S] [--ticks N]
 """
 
 from __future__ import annotations
