@@ -1,13 +1,20 @@
 """Step-cost benchmark: callgrind instructions per tick of the generated carry_assist step
 against a hand-written C step of the same controller (bench/handwritten_carry_assist.c).
 
-Both are built with `-std=c99 -O2 -ffp-contract=off` and run over the bundled recordings (the
-gaitpdb insoles for the foot-sensor framework, the GaitPrint hips for the actuators-velocity
-one); callgrind counts only the instructions inside the step function (`--toggle-collect`),
-which are identical from run to run. The two steps must also produce identical outputs and
-states, or the comparison means nothing. Target: generated <= 1.2 x hand-written.
+Every combination is measured: framework (foot sensors, foot sensors 2, actuators velocity) x
+compiler (gcc, clang) x optimisation (-O2, -Os) x {instant switch, minjerk ramps 150/80 ms, fault
+path}. Both steps are built with `-std=c99 -ffp-contract=off` and run over the
+bundled recordings (the gaitpdb insoles for the foot-sensor frameworks, the GaitPrint hips for
+the actuators-velocity one); callgrind counts only the instructions inside the step function
+(`--toggle-collect`), which are identical from run to run. The fault path is the same recording
+with the EMG stale in its first tick: the gait machine faults there and, the operator's enable
+being held, stays in fault for the rest of the run, so every later tick is a faulted step. The
+two steps must produce identical outputs and machine states, or the comparison means nothing.
 
-    python bench/step_cost.py [--ticks N]
+Targets: generated <= 1.00 x hand-written in every combination; at most 250 instructions per
+tick for the foot-sensors framework (instant switch, normal path).
+
+    python -m bench.step_cost [--ticks N] [--quick]
 """
 
 from __future__ import annotations
@@ -17,6 +24,8 @@ import shutil
 import subprocess
 import sys
 import tempfile
+from collections.abc import Sequence
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -28,45 +37,98 @@ from gaitspec.frontend import load_spec
 from gaitspec.sim.native.cbridge import trace_arrays
 from gaitspec.sim.traces.tracefile import load_trace
 
+from .figures import Figure, at_most, not_measured
+
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
-FLAGS = ["-std=c99", "-O2", "-ffp-contract=off"]
-TARGET = 1.2
+BASE_FLAGS = ["-std=c99", "-ffp-contract=off"]
+COMPILERS = ("gcc", "clang")
+OPTS = ("-O2", "-Os")
+TARGET = 1.0  # generated / hand-written instructions per tick
+FOOT_TARGET = 250.0  # instructions per tick, foot sensors, instant switch, normal path
+QUICK_TICKS = 1500
+FAULT_TICKS = 1  # leading ticks with a stale EMG on the fault path
+OUT_ROW = 20  # bytes per tick in bench_main.c's output: 4 floats, 3 states, padding
+EMG_AGE = 4  # index of the EMG among the ages bench_main.c reads
+
+
+@dataclass(frozen=True)
+class Framework:
+    name: str
+    index: int  # member of the spec's `framework` enum
+    recording: str
+
+
+FRAMEWORKS = (
+    Framework("foot_sensors", 0, "gaitpdb_GaCo01_01.csv"),
+    Framework("foot_sensors_2", 1, "gaitpdb_GaCo01_01.csv"),
+    Framework("actuators_velocity", 2, "gaitprint_healthy_young.csv"),
+)
 
 
 @dataclass(frozen=True)
 class Case:
-    label: str
-    recording: str
-    framework: int
-    ramp: int = 0
-    on_ms: float = 0.0
-    off_ms: float = 0.0
+    framework: Framework
+    ramps: bool = False  # minjerk, 150 ms on, 80 ms off
+    fault: bool = False
+
+    @property
+    def label(self) -> str:
+        return self.framework.name + (", ramps" if self.ramps else "") + (", fault path" if self.fault else "")
+
+    @property
+    def key(self) -> str:
+        return self.framework.name + (".ramps" if self.ramps else "") + (".fault" if self.fault else "")
+
+    def args(self) -> list[str]:
+        ramp, on, off = (3, 150.0, 80.0) if self.ramps else (0, 0.0, 0.0)
+        return [str(self.framework.index), str(ramp), repr(on), repr(off)]
 
 
-CASES = (
-    Case("foot_sensors", "gaitpdb_GaCo01_01.csv", 0),
-    Case("actuators_velocity", "gaitprint_healthy_young.csv", 2),
-    Case("foot_sensors, minjerk ramps 150/80 ms", "gaitpdb_GaCo01_01.csv", 0, 3, 150.0, 80.0),
-)
+@dataclass(frozen=True)
+class Row:
+    compiler: str
+    opt: str
+    case: Case
+    ticks: int
+    generated: float  # instructions per tick
+    handwritten: float
+    same: bool  # identical outputs and machine states
+    faulted: int  # ticks that ended in the gait machine's fault state
+
+    @property
+    def ratio(self) -> float:
+        return self.generated / self.handwritten
 
 
-def _build(work: Path, spec: ir.Spec) -> tuple[Path, Path]:
+def all_cases() -> list[Case]:
+    """Each framework: instant switch, ramps, fault path (a faulted step holds its ramps settled at 0,
+    so ramps change nothing there)."""
+    return [Case(fw, ramps, fault) for fw in FRAMEWORKS for ramps, fault in ((False, False), (True, False), (False, True))]
+
+
+def _build(work: Path, spec: ir.Spec, compiler: str, opt: str) -> tuple[Path, Path]:
     gen_dir = work / "generated"
-    write_c(spec, gen_dir, "spec/carry_assist.yaml")
-    gen, hand = work / "bench_generated", work / "bench_handwritten"
-    subprocess.run(["gcc", *FLAGS, "-I", str(gen_dir), str(HERE / "bench_main.c"), str(gen_dir / "carry_assist.c"),
+    if not (gen_dir / "carry_assist.c").exists():
+        write_c(spec, gen_dir, "spec/carry_assist.yaml")
+    tag = f"{compiler}{opt}"
+    gen, hand = work / f"generated{tag}", work / f"handwritten{tag}"
+    flags = [*BASE_FLAGS, opt]
+    subprocess.run([compiler, *flags, "-I", str(gen_dir), str(HERE / "bench_main.c"), str(gen_dir / "carry_assist.c"),
                     "-o", str(gen)], check=True)
-    subprocess.run(["gcc", *FLAGS, "-DHANDWRITTEN", "-I", str(HERE), str(HERE / "bench_main.c"),
+    subprocess.run([compiler, *flags, "-DHANDWRITTEN", "-I", str(HERE), str(HERE / "bench_main.c"),
                     str(HERE / "handwritten_carry_assist.c"), "-o", str(hand)], check=True)
     return gen, hand
 
 
 def _trace_file(spec: ir.Spec, case: Case, path: Path, ticks: int | None) -> int:
-    trace = load_trace(spec, ROOT / "python_sim" / "data" / case.recording)
+    trace = load_trace(spec, ROOT / "python_sim" / "data" / case.framework.recording)
     if ticks is not None:
         trace = trace.slice(0, ticks)
     values, ages = trace_arrays(spec, trace)
+    ages = np.array(ages, np.uint32)
+    if case.fault:
+        ages[:FAULT_TICKS, EMG_AGE] = np.iinfo(np.uint32).max
     with path.open("wb") as f:
         f.write(np.uint32(trace.ticks).tobytes())
         f.write(np.ascontiguousarray(values, np.float32).tobytes())
@@ -74,55 +136,106 @@ def _trace_file(spec: ir.Spec, case: Case, path: Path, ticks: int | None) -> int
     return trace.ticks
 
 
-def _args(case: Case, trace: Path, out: Path) -> list[str]:
-    return [str(trace), str(case.framework), str(case.ramp), repr(case.on_ms), repr(case.off_ms), str(out)]
-
-
-def _instructions(exe: Path, fn: str, args: list[str], work: Path) -> int:
-    out = work / f"callgrind.{exe.name}.out"
-    subprocess.run(["valgrind", "--tool=callgrind", f"--callgrind-out-file={out}", f"--toggle-collect={fn}",
-                    str(exe), *args], check=True, capture_output=True)
-    for line in out.read_text().splitlines():
+def _instructions(exe: Path, fn: str, args: list[str], out: Path) -> int:
+    """Instructions inside `fn` over the whole run; the run also writes the outputs to `out`."""
+    prof = out.with_suffix(".callgrind")
+    subprocess.run(["valgrind", "--tool=callgrind", f"--callgrind-out-file={prof}", f"--toggle-collect={fn}",
+                    str(exe), *args, str(out)], check=True, capture_output=True)
+    for line in prof.read_text().splitlines():
         if line.startswith(("summary:", "totals:")):
             return int(line.split()[1])
-    raise RuntimeError(f"no totals in {out}")
+    raise RuntimeError(f"no totals in {prof}")
 
 
-def run(ticks: int | None = None) -> list[dict[str, object]]:
+def _faulted(out: bytes) -> int:
+    rows = np.frombuffer(out, np.uint8).reshape(-1, OUT_ROW)
+    return int(np.count_nonzero(rows[:, 18] == 4))  # the gait machine's fault state
+
+
+def compilers() -> list[str]:
+    return [cc for cc in COMPILERS if shutil.which(cc) is not None]
+
+
+def run(ticks: int | None = None, cases: Sequence[Case] | None = None, builds: Sequence[tuple[str, str]] | None = None,
+        jobs: int = 2) -> list[Row]:
+    """One row per (compiler, optimisation, case): every case under every build by default."""
     if shutil.which("valgrind") is None:
-        raise SystemExit("valgrind is not installed")
+        raise RuntimeError("valgrind is not installed")
     spec = load_spec(ROOT / "spec" / "carry_assist.yaml")
-    rows: list[dict[str, object]] = []
+    cases = list(cases) if cases is not None else all_cases()
+    builds = list(builds) if builds is not None else [(cc, opt) for cc in compilers() for opt in OPTS]
     with tempfile.TemporaryDirectory() as tmp:
         work = Path(tmp)
-        gen, hand = _build(work, spec)
-        for n, case in enumerate(CASES):
-            trace = work / f"trace{n}.bin"
-            count = _trace_file(spec, case, trace, ticks)
-            outs = []
-            for exe in (gen, hand):
-                out = work / f"out.{exe.name}.{n}.bin"
-                subprocess.run([str(exe), *_args(case, trace, out)], check=True)
-                outs.append(out.read_bytes())
-            g = _instructions(gen, "carry_assist_step", _args(case, trace, work / "g.bin"), work)
-            h = _instructions(hand, "hw_step", _args(case, trace, work / "h.bin"), work)
-            rows.append({"case": case.label, "ticks": count, "generated": g / count, "handwritten": h / count,
-                         "ratio": g / h, "same": outs[0] == outs[1]})
-    return rows
+        traces = []
+        for n, case in enumerate(cases):
+            path = work / f"trace{n}.bin"
+            traces.append((path, _trace_file(spec, case, path, ticks)))
+        exes = {build: _build(work, spec, *build) for build in builds}
+
+        def measure(job: tuple[tuple[str, str], int]) -> Row:
+            (cc, opt), n = job
+            gen, hand = exes[(cc, opt)]
+            case, (trace, count) = cases[n], traces[n]
+            args = [str(trace), *case.args()]
+            g_out, h_out = work / f"g.{cc}{opt}.{n}.bin", work / f"h.{cc}{opt}.{n}.bin"
+            g = _instructions(gen, "carry_assist_step", args, g_out)
+            h = _instructions(hand, "hw_step", args, h_out)
+            g_bytes, h_bytes = g_out.read_bytes(), h_out.read_bytes()
+            return Row(cc, opt, case, count, g / count, h / count, g_bytes == h_bytes, _faulted(g_bytes))
+
+        with ThreadPoolExecutor(max_workers=jobs) as pool:
+            return list(pool.map(measure, [(b, n) for b in builds for n in range(len(cases))]))
+
+
+def _foot_target(row: Row) -> bool:
+    return row.case.framework.name == "foot_sensors" and not row.case.ramps and not row.case.fault
+
+
+def figures(quick: bool) -> list[Figure]:
+    """Per combination: the generated step's instructions per tick and its ratio to the
+    hand-written one. --quick: gcc -O2, the first 1500 ticks, no ramps."""
+    prefix = "step.x86"
+    if shutil.which("valgrind") is None:
+        return [not_measured(f"{prefix}.ratio", "x86 step cost", "x", "valgrind is not installed", "<= 1.00x")]
+    if quick:
+        cases = [c for c in all_cases() if not c.ramps]
+        rows = run(QUICK_TICKS, cases, [("gcc", "-O2")])
+    else:
+        rows = run()
+    out: list[Figure] = []
+    for r in rows:
+        key = f"{prefix}.{r.compiler}.{r.opt.lstrip('-')}.{r.case.key}"
+        what = f"{r.case.label}, {r.compiler} {r.opt}"
+        fault_note = f"; {r.faulted} of {r.ticks} ticks faulted" if r.case.fault else ""
+        target, met = ("", None)
+        if _foot_target(r):
+            target, met = f"<= {FOOT_TARGET:g}", at_most(r.generated, FOOT_TARGET)
+        out.append(Figure(f"{key}.instr_per_tick", f"step instructions/tick, {what}", r.generated, "instr", target, met,
+                          f"hand-written {r.handwritten:.1f}, {r.ticks} ticks{fault_note}"))
+        same = "same outputs" if r.same else "OUTPUTS DIFFER: the ratio means nothing"
+        out.append(Figure(f"{key}.ratio", f"generated / hand-written, {what}", r.ratio, "x", f"<= {TARGET:.2f}x",
+                          bool(r.same and r.ratio <= TARGET), same))
+    if quick:
+        out.append(not_measured(f"{prefix}.others", "clang, -Os and ramps", "x", "skipped in --quick (gcc -O2 only)"))
+    return out
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(description=(__doc__ or "").splitlines()[0])
     ap.add_argument("--ticks", type=int, default=None, help="use only the first N ticks of each recording")
+    ap.add_argument("--quick", action="store_true", help="gcc -O2 only, no ramps, the first 1500 ticks")
     args = ap.parse_args(argv)
-    rows = run(args.ticks)
-    print(f"{'case':40s} {'ticks':>6s} {'generated':>10s} {'hand':>8s} {'ratio':>6s}  same outputs")
+    if args.quick:
+        rows = run(args.ticks or QUICK_TICKS, [c for c in all_cases() if not c.ramps], [("gcc", "-O2")])
+    else:
+        rows = run(args.ticks)
+    print(f"{'build':10s} {'case':40s} {'ticks':>6s} {'generated':>10s} {'hand':>8s} {'ratio':>6s}  same outputs")
     for r in rows:
-        print(f"{r['case']!s:40s} {r['ticks']!s:>6s} {r['generated']:>10.1f} {r['handwritten']:>8.1f} "
-              f"{r['ratio']:>6.2f}  {'yes' if r['same'] else 'NO'}")
-    print(f"instructions per tick of the step (callgrind); target ratio <= {TARGET}")
-    ok = all(r["same"] for r in rows) and all(float(str(r["ratio"])) <= TARGET for r in rows)
-    return 0 if ok else 1
+        print(f"{r.compiler + ' ' + r.opt:10s} {r.case.label:40s} {r.ticks:>6d} {r.generated:>10.1f} "
+              f"{r.handwritten:>8.1f} {r.ratio:>6.2f}  {'yes' if r.same else 'NO'}")
+    print(f"instructions per tick of the step (callgrind); targets: ratio <= {TARGET:.2f}, "
+          f"foot sensors <= {FOOT_TARGET:g} per tick")
+    return 0 if all(r.same for r in rows) else 1
 
 
 if __name__ == "__main__":

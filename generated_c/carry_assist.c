@@ -48,16 +48,29 @@ static double gs_alpha(double tau_ms)
 static inline bool gs_is_finite(float x) { return (x - x) == 0.0f; }
 static inline float gs_max(float a, float b) { return a > b ? a : b; }
 static inline float gs_clamp(float x, float lo, float hi) { return x < lo ? lo : (x > hi ? hi : x); }
-/* Every element within [lo, hi] (false for NaN). */
+/* Every element within [lo, hi] (false for NaN). With SIMD, counting the elements in range
+ * without an early exit lets the compiler test four at a time (gcc does not vectorise at -Os);
+ * without, stopping at the first element out of range is cheaper. */
 static inline bool gs_all_in(const float *x, uint32_t n, float lo, float hi)
 {
     uint32_t k;
+#if (defined(__SSE2__) || defined(__ARM_NEON)) && !(defined(__OPTIMIZE_SIZE__) && !defined(__clang__))
+    uint32_t in = 0u;
+#if defined(__clang__)
+#pragma clang loop unroll(disable) /* clang -O2 unrolls the loop whole, and then does not vectorise it */
+#endif
+    for (k = 0u; k < n; k++) {
+        in += (uint32_t)(x[k] >= lo) & (uint32_t)(x[k] <= hi);
+    }
+    return in == n;
+#else
     for (k = 0u; k < n; k++) {
         if (!(x[k] >= lo && x[k] <= hi)) {
             return false;
         }
     }
     return true;
+#endif
 }
 /* ramp shapes, by code */
 enum {
@@ -799,7 +812,7 @@ void carry_assist_step(carry_assist_state *s, const carry_assist_params *p, cons
     /* signal feet_ok, spec/carry_assist.yaml:78: gs_sig_feet_ok(), evaluated where machine gait needs it */
     /* signal hips_ok, spec/carry_assist.yaml:79: gs_sig_hips_ok(), evaluated where machine gait needs it */
     /* signal sensors_ok, spec/carry_assist.yaml:80: gs_sig_sensors_ok(), evaluated where machine gait needs it */
-    const float sig__tau_exo = p->k_myo * gs_clamp(in->emg / p->emg_max, 0.0f, 1.0f); /* spec/carry_assist.yaml:81 */
+    /* signal tau_exo, spec/carry_assist.yaml:81: computed below, only where outputs tau_l, tau_r need it */
     /* machine leg_l, spec/carry_assist.yaml:84 */
     uint8_t st__leg_l = s->leg_l;
     {
@@ -933,7 +946,7 @@ void carry_assist_step(carry_assist_state *s, const carry_assist_params *p, cons
             }
             break;
         case CARRY_ASSIST_GAIT_FAULT:
-            if (gs_sig_sensors_ok(in, sig__av) && !in->enable) {
+            if (!in->enable && gs_sig_sensors_ok(in, sig__av)) {
                 /* -> disabled, spec/carry_assist.yaml:118: sensors_ok and not enable */
                 st__gait = CARRY_ASSIST_GAIT_DISABLED;
             }
@@ -983,15 +996,20 @@ void carry_assist_step(carry_assist_state *s, const carry_assist_params *p, cons
     /* not finite: the safe value; else saturated to [0, 1] */
     const float o__k_r = gs_is_finite(v__k_r) ? gs_clamp(v__k_r, 0.0f, 1.0f) : 0.0f;
     out->k_r = o__k_r;
-    /* output tau_l, spec/carry_assist.yaml:127 */
-    const float v__tau_l = st__gait == CARRY_ASSIST_GAIT_FAULT ? 0.0f : o__k_l * sig__tau_exo;
-    /* not finite: the safe value; else saturated to [0, 40] */
-    const float o__tau_l = gs_is_finite(v__tau_l) ? gs_clamp(v__tau_l, 0.0f, 40.0f) : 0.0f;
+    float o__tau_l; /* output tau_l, spec/carry_assist.yaml:127 */
+    float o__tau_r; /* output tau_r, spec/carry_assist.yaml:128 */
+    if (st__gait == CARRY_ASSIST_GAIT_FAULT) {
+        o__tau_l = 0.0f; /* 0, saturated when generated */
+        o__tau_r = 0.0f; /* 0, saturated when generated */
+    } else {
+        /* spec/carry_assist.yaml:81 */
+        const float sig__tau_exo = p->k_myo * gs_clamp(in->emg / p->emg_max, 0.0f, 1.0f);
+        const float v__tau_l = o__k_l * sig__tau_exo; /* spec/carry_assist.yaml:127 */
+        o__tau_l = gs_is_finite(v__tau_l) ? gs_clamp(v__tau_l, 0.0f, 40.0f) : 0.0f;
+        const float v__tau_r = o__k_r * sig__tau_exo; /* spec/carry_assist.yaml:128 */
+        o__tau_r = gs_is_finite(v__tau_r) ? gs_clamp(v__tau_r, 0.0f, 40.0f) : 0.0f;
+    }
     out->tau_l = o__tau_l;
-    /* output tau_r, spec/carry_assist.yaml:128 */
-    const float v__tau_r = st__gait == CARRY_ASSIST_GAIT_FAULT ? 0.0f : o__k_r * sig__tau_exo;
-    /* not finite: the safe value; else saturated to [0, 40] */
-    const float o__tau_r = gs_is_finite(v__tau_r) ? gs_clamp(v__tau_r, 0.0f, 40.0f) : 0.0f;
     out->tau_r = o__tau_r;
     s->started__ = true;
     out->violated__[0] = 0u;

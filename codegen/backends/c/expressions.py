@@ -118,10 +118,30 @@ class CExpr:
         if not right_parts:  # a comparison: one operator, no chain
             right_parts.append((e.op, e.right))
             node = e.left
+        if e.op in ("and", "or"):
+            # terms are pure and total (no stateful call is evaluated here, no operation traps), so
+            # the dear ones (a signal function, 16 sensor checks) go after the cheap ones, which keep
+            # their written order, and the short circuit skips them when it can
+            terms = sorted([node, *(right for _, right in reversed(right_parts))], key=self.dear)
+            node, right_parts = terms[0], [(e.op, right) for right in reversed(terms[1:])]
         text = self.operand(node, prec, e.op, left=True)
         for op, right in reversed(right_parts):
             text += f" {_TOKEN.get(op, op)} {self.operand(right, prec, op, left=False)}"
         return text, prec
+
+    def dear(self, e: ir.Expr) -> int:
+        """What the signal functions and validity checks that `e` calls evaluate (0: none)."""
+        total = 0
+        stack = [e]
+        while stack:
+            node = stack.pop()
+            if isinstance(node, ir.SignalRef) and f"sig__{node.signal.name}" in self.inline:
+                total += len(ir.walk(node.signal.expr)) + self.dear(node.signal.expr)
+            elif isinstance(node, ir.Valid) and f"ok__{node.input.name}" in self.inline:
+                total += 2 * (node.input.size or 1) + 1
+            elif not isinstance(node, (ir.Prev, ir.LowPass)):
+                stack.extend(ir.children(node))
+        return total
 
     def operand(self, e: ir.Expr, prec: int, op: str, left: bool) -> str:
         text, q = self.p(e)

@@ -9,15 +9,19 @@ changes a result, so the C stays bit for bit the reference model's.
 
 from __future__ import annotations
 
+import math
 import re
+from dataclasses import dataclass, field
 
 from ... import ir
 from ...ir import Ty
 from ...semantics import (
+    _root_exprs,
     live_signals,
     live_slots,
     lowpass_alpha,
     ms_to_ticks,
+    round_real,
     shape_members,
     signal_stateful,
     stateful_nodes,
@@ -43,6 +47,8 @@ class Step:
         self.live = live_signals(spec)
         self.live_prev, self.live_lp = live_slots(spec)
         ex.inline = plan_inlining(spec, self.live, self.live_prev, self.live_lp)
+        self.groups = output_groups(spec, ex)
+        self.sunk = sink_signals(spec, self.live, ex, self.groups)
 
     def cite(self, loc: object) -> str:
         return f"{self.file}:{getattr(loc, 'line', 0)}"
@@ -127,6 +133,10 @@ class Step:
                 self._stateful(out, node)
             if sig.name not in self.live:
                 continue
+            if sig.name in self.sunk:
+                w(f"/* signal {sig.name}, {self.cite(sig.loc)}: computed below, only where outputs "
+                  f"{', '.join(o.name for o in self.sunk[sig.name].outputs)} need it */")
+                continue
             if f"sig__{sig.name}" in self.ex.inline:
                 w(f"/* signal {sig.name}, {self.cite(sig.loc)}: gs_sig_{sig.name}(), evaluated where machine "
                   f"{self.ex.inline['sig__' + sig.name]} needs it */")
@@ -137,7 +147,11 @@ class Step:
             self._machine(out, m)
         w("/* outputs, from the post-transition states */")
         for o in spec.outputs:
-            self._output(out, o)
+            group = next((g for g in self.groups if g.outputs[0] is o), None)
+            if group is not None:
+                self._output_group(out, group)
+            elif not any(o in g.outputs for g in self.groups):
+                self._output(out, o)
         w("s->started__ = true;")
         body = out.lines
         inv = self._invariants()
@@ -358,12 +372,50 @@ class Step:
             w(f"/* ramped, {self.cite(r.loc)}: a new target starts from the current value */")
             w(f"const {R} {v} = {ramp}(&s->{self.names.ramp_field(o)}, {self.ex(o.expr)}, first, {self._shape_arg(r)}, "
               f"{self.duration(r.on)}, {self.duration(r.off)});")
-        lo, hi, safe = self.ex.lit(o.lo), self.ex.lit(o.hi), self.ex.lit(o.safe)
-        fin, clamp = self.support.helper("is_finite"), self.support.helper("clamp")
         w(f"/* not finite: the safe value; else saturated to [{o.lo:g}, {o.hi:g}] */")
-        w(f"const {R} o__{o.name} = {fin}({v}) ? {clamp}({v}, {lo}, {hi}) : {safe};")
+        w(f"const {R} o__{o.name} = {self._saturated(o, v)};")
         w(f"out->{o.name} = o__{o.name};")
         self.locals.append(f"o__{o.name}")
+
+    def _saturated(self, o: ir.Output, v: str) -> str:
+        lo, hi, safe = self.ex.lit(o.lo), self.ex.lit(o.hi), self.ex.lit(o.safe)
+        fin, clamp = self.support.helper("is_finite"), self.support.helper("clamp")
+        return f"{fin}({v}) ? {clamp}({v}, {lo}, {hi}) : {safe}"
+
+    def _saturated_const(self, o: ir.Output, value: float) -> float:
+        """What the saturation makes of a constant, worked out here in the real type."""
+        real = self.spec.real
+        x, lo, hi = round_real(value, real), round_real(o.lo, real), round_real(o.hi, real)
+        if not math.isfinite(x):
+            return round_real(o.safe, real)
+        return lo if x < lo else (hi if x > hi else x)
+
+    def _output_group(self, out: Out, g: OutputGroup) -> None:
+        """Outputs that are a constant under one condition: the constant is saturated when the
+        code is generated, and the other branch (with the signals only it reads) runs only when
+        needed: a faulted step computes no torque."""
+        w, R = out.w, self.real
+        for o in g.outputs:
+            w(f"{R} o__{o.name}; /* output {o.name}, {self.cite(o.loc)} */")
+            self.locals.append(f"o__{o.name}")
+        cond = g.cond if g.const_then else ir.Unary(Ty.BOOL, g.cond.loc, "not", g.cond)
+        w(f"if ({self.ex(cond)}) {{")
+        for o in g.outputs:
+            value = self._saturated_const(o, g.consts[o.name])
+            w(f"    o__{o.name} = {self.ex.lit(value)}; /* {g.consts[o.name]:g}, saturated when generated */")
+        w("} else {")
+        out.ind += 1
+        for sig in self.spec.signals:
+            if self.sunk.get(sig.name) is g:
+                w(f"const {self.ctype(sig.ty)} sig__{sig.name} = {self.ex(sig.expr)}; /* {self.cite(sig.loc)} */")
+                self.locals.append(f"sig__{sig.name}")
+        for o in g.outputs:
+            w(f"const {R} v__{o.name} = {self.ex(g.others[o.name])}; /* {self.cite(o.loc)} */")
+            w(f"o__{o.name} = {self._saturated(o, f'v__{o.name}')};")
+        out.ind -= 1
+        w("}")
+        for o in g.outputs:
+            w(f"out->{o.name} = o__{o.name};")
 
     def _invariants(self) -> list[str]:
         spec = self.spec
@@ -383,6 +435,73 @@ class Step:
             w("}")
         w("#endif")
         return out.lines
+
+
+# ---------------------------------------------------------------- outputs constant under a condition
+
+
+@dataclass
+class OutputGroup:
+    """Consecutive unramped outputs `if cond then K else e` (or `if cond then e else K`), K constant."""
+
+    cond: ir.Expr
+    const_then: bool  # K is the `then` branch
+    outputs: list[ir.Output] = field(default_factory=list)
+    consts: dict[str, float] = field(default_factory=dict)
+    others: dict[str, ir.Expr] = field(default_factory=dict)
+
+
+def _split(o: ir.Output) -> tuple[ir.Expr, bool, float, ir.Expr] | None:
+    e = o.expr
+    if o.ramp is not None or not isinstance(e, ir.Cond):
+        return None
+    if isinstance(e.then, ir.Const) and not isinstance(e.other, ir.Const):
+        return e.cond, True, e.then.value, e.other
+    if isinstance(e.other, ir.Const) and not isinstance(e.then, ir.Const):
+        return e.cond, False, e.other.value, e.then
+    return None
+
+
+def output_groups(spec: ir.Spec, ex: CExpr) -> list[OutputGroup]:
+    groups: list[OutputGroup] = []
+    last: OutputGroup | None = None
+    for o in spec.outputs:
+        split = _split(o)
+        if split is None:
+            last = None
+            continue
+        cond, const_then, value, other = split
+        if last is None or ex(last.cond) != ex(cond) or last.const_then != const_then:
+            last = OutputGroup(cond, const_then)
+            groups.append(last)
+        last.outputs.append(o)
+        last.consts[o.name] = value
+        last.others[o.name] = other
+    return groups
+
+
+def _signal_reads(e: ir.Expr) -> list[str]:
+    return [node.signal.name for node in ir.walk(e) if isinstance(node, ir.SignalRef)]
+
+
+def sink_signals(spec: ir.Spec, live: set[str], ex: CExpr, groups: list[OutputGroup]) -> dict[str, OutputGroup]:
+    """Signals (computed up front, not lazily) that only the non-constant branches of one group read:
+    they are computed there. Their stateful calls stay where they are, advanced every tick."""
+    reads: dict[str, int] = {}
+    roots = [s.expr for s in spec.signals if s.name in live] + _root_exprs(spec)
+    for e in roots:
+        for name in _signal_reads(e):
+            reads[name] = reads.get(name, 0) + 1
+    sunk: dict[str, OutputGroup] = {}
+    for g in groups:
+        inside: dict[str, int] = {}
+        for e in g.others.values():
+            for name in _signal_reads(e):
+                inside[name] = inside.get(name, 0) + 1
+        for name, count in inside.items():
+            if count == reads.get(name) and f"sig__{name}" not in ex.inline:
+                sunk[name] = g
+    return sunk
 
 
 # ---------------------------------------------------------------- what earlier guards decided

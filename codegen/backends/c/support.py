@@ -89,16 +89,29 @@ class Support:
                 lines += ([doc] if doc else []) + [text]
         if "all_in" in h:
             lines += [
-                "/* Every element within [lo, hi] (false for NaN). */",
+                "/* Every element within [lo, hi] (false for NaN). With SIMD, counting the elements in range",
+                " * without an early exit lets the compiler test four at a time (gcc does not vectorise at -Os);",
+                " * without, stopping at the first element out of range is cheaper. */",
                 f"static inline bool gs_all_in(const {R} *x, uint32_t n, {R} lo, {R} hi)",
                 "{",
                 "    uint32_t k;",
+                "#if (defined(__SSE2__) || defined(__ARM_NEON)) && !(defined(__OPTIMIZE_SIZE__) && !defined(__clang__))",
+                "    uint32_t in = 0u;",
+                "#if defined(__clang__)",
+                "#pragma clang loop unroll(disable) /* clang -O2 unrolls the loop whole, and then does not vectorise it */",
+                "#endif",
+                "    for (k = 0u; k < n; k++) {",
+                "        in += (uint32_t)(x[k] >= lo) & (uint32_t)(x[k] <= hi);",
+                "    }",
+                "    return in == n;",
+                "#else",
                 "    for (k = 0u; k < n; k++) {",
                 "        if (!(x[k] >= lo && x[k] <= hi)) {",
                 "            return false;",
                 "        }",
                 "    }",
                 "    return true;",
+                "#endif",
                 "}",
             ]
         if "ramp" in h:
