@@ -15,7 +15,6 @@ frames, each tick played owes one). Commands owed and never seen are lost.
 from __future__ import annotations
 
 import itertools
-import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -28,8 +27,8 @@ from gaitspec import ir
 from gaitspec.can import ak_mit, codec
 from gaitspec.sim.can.bus import message
 from gaitspec.sim.can.clock import Deadlines
-from gaitspec.sim.can.frames_due import new_samples, tick_values
 from gaitspec.sim.can.recorder import Recorder
+from gaitspec.sim.can.schedule import SyncSchedule
 from gaitspec.sim.can.stats import BusStats
 from gaitspec.sim.traces.trace import Trace
 
@@ -67,10 +66,10 @@ class Playback:
         if options.duration_s is not None:
             ticks = min(ticks, max(0, round(options.duration_s * trace.rate_hz)))
         self.ticks = ticks
-        self.new = new_samples(spec, trace)
+        self.schedule = SyncSchedule(spec, binding, trace)
+        self.new = self.schedule.new
         self.command_ids = {int(d.command.frame_id): d for d in binding.drives}
         self.ak = {int(d.motor_id): d for d in binding.drives if d.protocol == "ak_mit"}
-        self.ak_reply_ids = {int(d.reply.frame_id) for d in binding.drives if d.protocol == "ak_mit" and d.reply is not None}
         self.tick = -1  # the tick whose sensor frames went out last
         self.syncs = 0  # SYNC mode: SYNC frames sent
         self.commands: dict[int, dict[str, float]] = {}
@@ -91,37 +90,14 @@ class Playback:
         self.rec.record(msg, rx=False)
         self.stats.sent += 1
 
-    def _reply_input(self, drive: Any) -> str | None:
-        """The input an AK drive's reply carries (its page is the motor id)."""
-        for b in self.binding.inputs.values():
-            if drive.reply is not None and b.message.name == drive.reply.name and b.pages[0] == drive.motor_id:
-                return str(b.input.name)
-        return None
-
     def _ak_reply(self, drive: Any, k: int) -> None:
-        """The drive's reply with the trace's hip velocity and angle at tick k."""
-        name = self._reply_input(drive)
-        if name is None:
-            return
-        k = min(max(k, 0), self.trace.ticks - 1)
-        v = float(self.trace.values[name][k])
-        if v != v or not self.new[name][k]:
-            return  # no sample (a dropout): the drive stays silent, the input ages
-        self._send(*self.binding.encode_drive_reply(drive.name, v, position=self._hip_angle_rad(drive, k)))
-
-    def _hip_angle_rad(self, drive: Any, k: int) -> float:
-        """The trace's hip angle of the drive's side when it has one (a synthetic walk), else 0."""
-        side = "l" if drive.output.name.endswith("_l") or drive.name == "left" else "r"
-        angle = self.trace.reference.get(f"hip_angle_{side}_deg")
-        if angle is None or angle[k] != angle[k]:
-            return 0.0
-        return math.radians(float(angle[k]))
+        """The drive's reply with the trace's hip velocity and angle at tick k (none in a dropout)."""
+        frame = self.schedule.drive_reply(drive, k)
+        if frame is not None:
+            self._send(*frame)
 
     def send_tick(self, k: int) -> None:
-        values = tick_values(self.spec, self.trace, k, self.new)
-        for frame_id, data in self.binding.encode_inputs(values, k):
-            if frame_id in self.ak_reply_ids:
-                continue  # AK drives reply to commands, below
+        for frame_id, data in self.schedule.sensor_frames(k):  # AK drives reply to commands, below
             self._send(frame_id, data)
         for frame_id, data in self.opt.inject.get(k, []):
             self._send(frame_id, data)

@@ -13,7 +13,6 @@ with the package to install, so that a test fails with that message rather than 
 
 from __future__ import annotations
 
-import shutil
 import subprocess
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -24,37 +23,18 @@ import numpy as np
 
 from gaitspec import ir
 from gaitspec.backends.c_model import write_c
+from gaitspec.backends.firmware_build import C_FLAGS, TARGET_FLAGS
+from gaitspec.backends.firmware_build import ToolMissing as ToolMissing  # re-exported: callers catch m4f.ToolMissing
+from gaitspec.backends.firmware_build import require as require
 from gaitspec.sim.native.cbridge import first_difference, run_c
 from gaitspec.sim.native.m4f_header import trace_header
 from gaitspec.sim.traces.trace import RunResult, Trace
 
 RUNTIME = Path(__file__).resolve().parents[2] / "hw_runtime"
 FIRMWARE_SRC = RUNTIME / "cortex_m4f"
-TARGET_FLAGS = ("-mcpu=cortex-m4", "-mthumb", "-mfloat-abi=hard", "-mfpu=fpv4-sp-d16")
-# The bit-exact numerics need -std=c99 -ffp-contract=off (GNU mode fuses into FMA on the M4F
-# too); -fno-tree-loop-distribute-patterns stops GCC from turning loops into memcpy/memset calls.
-C_FLAGS = (*TARGET_FLAGS, "-std=c99", "-ffp-contract=off", "-Wall", "-Wextra", "-Werror", "-pedantic",
-           "-Wconversion", "-Wdouble-promotion", "-Wshadow", "-fno-tree-loop-distribute-patterns")
 RUNNER_SOURCES = ("startup.c", "semihosting.c", "main.c", "null_step.c")
-PACKAGES = {
-    "arm-none-eabi-gcc": "gcc-arm-none-eabi libnewlib-arm-none-eabi",
-    "arm-none-eabi-nm": "binutils-arm-none-eabi",
-    "arm-none-eabi-size": "binutils-arm-none-eabi",
-    "qemu-system-arm": "qemu-system-arm",
-}
 INSTRUCTIONS_PER_SYSTICK = 40  # -icount shift=0: 1 ns an instruction; SysTick at 25 MHz
 _FNV_OFFSET, _FNV_PRIME = 2166136261, 16777619
-
-
-class ToolMissing(RuntimeError):
-    """An emulation tool is not installed."""
-
-
-def require(*tools: str) -> None:
-    """Raise ToolMissing naming the Debian package of the first tool not on PATH."""
-    for tool in tools:
-        if shutil.which(tool) is None:
-            raise ToolMissing(f"{tool} is not installed: run ./setup.sh, or apt-get install {PACKAGES.get(tool, tool)}")
 
 
 def _run(cmd: Sequence[str], what: str) -> str:
