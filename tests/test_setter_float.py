@@ -3,7 +3,8 @@ leaves byte-identical parameters as the double setter given `(double)v`: through
 on the Cortex-M4F under QEMU, for every parameter of the default spec and of random specs, at
 the declared values (default, bounds, the floats just inside and outside them, NaN, infinities,
 enum indices in and out of range), at tick boundaries and at random values within the ranges.
-On the M4F the float setter links without any soft-double helper."""
+On the M4F the float setter links without any soft-double helper; the runtime core built as the
+firmware is (-DGS_PARAM_FLOAT32) acks and applies ParamSet frames as the Linux build does."""
 
 from __future__ import annotations
 
@@ -307,3 +308,77 @@ def test_other_rates(rate: Any, default_spec: ir.Spec) -> None:
     _check(spec, cases, _x86(spec, cases), f"x86 at {rate} Hz")
     exact = "gs_alpha_f(" in generate_c(spec, "s.yaml")[f"{spec.name}.c"]
     assert exact == (rate != 97.5)
+
+
+# ---------------------------------------------------------------- the runtime core's float path
+
+_CORE_DRIVER = """#include <string.h>
+#include "gs_core.h"
+
+int fsc_apply(uint32_t id, const uint8_t *data, uint8_t len, uint8_t *ack, uint32_t *ack_id, uint8_t *params);
+int fsc_params_size(void);
+
+static gs_core fsc;
+
+int fsc_params_size(void)
+{
+    return (int)sizeof fsc.params;
+}
+
+/* Defaults, one received frame, one tick: the tick's first frame (the ack) and the parameters. */
+int fsc_apply(uint32_t id, const uint8_t *data, uint8_t len, uint8_t *ack, uint32_t *ack_id, uint8_t *params)
+{
+    gs_frame f;
+    gs_frame out[GS_CORE_MAX_TX];
+    size_t n;
+    gs_core_init(&fsc);
+    memset(&f, 0, sizeof f);
+    f.id = id;
+    f.len = len;
+    memcpy(f.data, data, len);
+    (void)gs_core_rx(&fsc, &f, 0u);
+    n = gs_core_tick(&fsc, 0u, out, GS_CORE_MAX_TX);
+    memcpy(ack, out[0].data, 8);
+    *ack_id = out[0].id;
+    memcpy(params, &fsc.params, sizeof fsc.params);
+    return (int)n;
+}
+"""
+_CORE_DECLS = ["int fsc_apply(uint32_t id, const uint8_t *data, uint8_t len, uint8_t *ack, uint32_t *ack_id, "
+               "uint8_t *params);", "int fsc_params_size(void);"]
+
+
+def test_runtime_core_float_path_acks_and_applies_as_the_double_path(default_spec: ir.Spec) -> None:
+    """gs_core built with -DGS_PARAM_FLOAT32 (as the firmware is) queues the request as a float and
+    applies it with the float setter: the same ack frame and the same parameters as the Linux
+    build (double), for the declared values of every parameter sent as ParamSet frames."""
+    from cffi import FFI
+
+    from gaitspec.backends.runtime_build import RUNTIME_SRC, runtime_generated
+    from gaitspec.can.binding import load_can_binding
+
+    binding = load_can_binding(default_spec, Path(default_spec.file).parent / "bindings" / "can_carry_assist.yaml")
+    files = runtime_generated(default_spec, binding, "carry_assist.yaml", "can_carry_assist.yaml")
+    for rel in ("core/gs_core.c", "core/gs_core.h", "core/gs_frame.h", "gaitspec_runtime.h"):
+        files[Path(rel).name] = (RUNTIME_SRC / rel).read_text(encoding="utf-8")
+    files["fsc_driver.c"] = _CORE_DRIVER
+    libs = {mode: compile_extension(f"gsfsc{mode}_", files, _CORE_DECLS, defines).lib
+            for mode, defines in (("d", []), ("f", ["-DGS_PARAM_FLOAT32"]))}
+    ffi = FFI()
+    size = libs["d"].fsc_params_size()
+    assert size == libs["f"].fsc_params_size()
+    sent = 0
+    for p in default_spec.params:
+        for v in _declared(default_spec, p):
+            try:
+                fid, data = binding.encode_param_set(p.index, v)
+            except (ValueError, OverflowError):
+                continue  # a value the codec cannot put in the frame
+            got = {}
+            for mode, lib in libs.items():
+                ack, ack_id, params = ffi.new("uint8_t[8]"), ffi.new("uint32_t[1]"), ffi.new("uint8_t[]", size)
+                n = lib.fsc_apply(fid, data, len(data), ack, ack_id, params)
+                got[mode] = (n, ack_id[0], bytes(ack), bytes(params))
+            assert got["d"] == got["f"], f"{p.name} = {v!r}"
+            sent += 1
+    assert sent > 5 * len(default_spec.params)
