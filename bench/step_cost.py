@@ -215,8 +215,14 @@ def figures(quick: bool) -> list[Figure]:
         same = "same outputs" if r.same else "OUTPUTS DIFFER: the ratio means nothing"
         out.append(Figure(f"{key}.ratio", f"generated / hand-written, {what}", r.ratio, "x", f"<= {TARGET:.2f}x",
                           bool(r.same and r.ratio <= TARGET), same))
-    if quick:
-        out.append(not_measured(f"{prefix}.others", "clang, -Os and ramps", "x", "skipped in --quick (gcc -O2 only)"))
+    if quick:  # every key of the full run: those not measured say so
+        done = {(r.compiler, r.opt, r.case) for r in rows}
+        why = "skipped in --quick (gcc -O2 without ramps only)"
+        for cc, opt, c in ((cc, opt, c) for cc in COMPILERS for opt in OPTS for c in all_cases()):
+            if (cc, opt, c) not in done:
+                key, what = f"{prefix}.{cc}.{opt.lstrip('-')}.{c.key}", f"{c.label}, {cc} {opt}"
+                out.append(not_measured(f"{key}.instr_per_tick", f"step instructions/tick, {what}", "instr", why))
+                out.append(not_measured(f"{key}.ratio", f"generated / hand-written, {what}", "x", why, f"<= {TARGET:.2f}x"))
     return out
 
 
