@@ -243,6 +243,26 @@ def test_a_hung_watchdog_handler_ends_in_the_watchdog_reset(own: Firmware, tmp_p
             p.kill()
 
 
+def test_a_full_mailbox_is_counted_and_a_transport_fault_never_a_wait(own: Firmware, tmp_path: Path) -> None:
+    # -DGS_MPS2_TX_FULL_TICK=7: the board refuses every frame of tick 7 (no mailbox free)
+    elf = own.variant("txfull", "-DGS_MPS2_TX_FULL_TICK=7")
+    r = run(elf, tmp_path, walk_records(own.binding, 20))
+    assert r.status == 0, r.stdout
+    recs = r.records()
+    assert not [rec for rec in recs if rec[1] and rec[3] == 7]  # tick 7 sent nothing
+    fig = r.figures()
+    assert fig["ticks"] == 20 and fig["tx_refused"] >= len(own.binding.drives) + 1  # commands and status
+    assert fig["fault_bits"] & FAULT["TRANSPORT"]
+    # the next ticks are zero torque with the TRANSPORT bit in their status: the replay (which
+    # counts commands per drive, so it takes the lost tick for a loss where the zero torque
+    # begins) finds the transport fault and no difference
+    res = replay_log(own.spec, own.binding, r.messages())
+    assert res.first is None, str(res.first)
+    assert res.port_faults == [7]
+    status = [d.status for d in decoded(own.binding, [rec for rec in recs if rec[3] == 8]) if d.kind == "status"]
+    assert status and status[0].fault_bits & FAULT["TRANSPORT"]
+
+
 def test_a_malformed_frame_file_exits_2_after_the_safe_frames(own: Firmware, own_elf: Path, tmp_path: Path) -> None:
     good = walk_records(own.binding, 10)
     bad = bytearray(walk_records(own.binding, 1, first=10))

@@ -58,8 +58,19 @@ int gs_board_can_rx(gs_frame *f)
     return cs_rx(f);
 }
 
+/* Test builds: -DGS_MPS2_TX_FULL_TICK=k refuses every frame of tick k, as a controller with
+ * no free mailbox would, so that the firmware's reaction (count, transport fault) is seen. */
+#ifdef GS_MPS2_TX_FULL_TICK
+static uint32_t g_tick;
+#endif
+
 bool gs_board_can_tx(const gs_frame *f)
 {
+#ifdef GS_MPS2_TX_FULL_TICK
+    if (g_tick == (uint32_t)(GS_MPS2_TX_FULL_TICK)) {
+        return false;
+    }
+#endif
     return cs_tx(f);
 }
 
@@ -99,6 +110,9 @@ uint32_t gs_board_cycles(void)
 
 void gs_board_note_tick(uint32_t tick)
 {
+#ifdef GS_MPS2_TX_FULL_TICK
+    g_tick = tick;
+#endif
     cs_note_tick(tick);
 }
 
