@@ -33,8 +33,10 @@ class SyncSchedule:
     # ------------------------------------------------------------ what playback sends
 
     def sensor_frames(self, k: int) -> list[Frame]:
-        """Tick k's sensor frames, without the AK replies (those answer commands)."""
-        values = tick_values(self.spec, self.trace, k, self.new)
+        """Tick k's sensor frames, without the AK replies (those answer commands). A NaN cannot
+        travel in an integer signal: an input with one is not sent that tick (it ages)."""
+        values = {name: v for name, v in tick_values(self.spec, self.trace, k, self.new).items()
+                  if not any(math.isnan(x) for x in (v if isinstance(v, list) else [v]))}
         return [(fid, data) for fid, data in self.binding.encode_inputs(values, k) if fid not in self.ak_reply_ids]
 
     def _reply_input(self, drive: Any) -> str | None:
