@@ -278,13 +278,16 @@ class Step:
                 trans = trans[1:]
                 known = dict(known_after)
             opened = False
+            waits = {self._wait(t) for t in trans}
+            shared = waits.pop() if len(trans) >= 2 and len(waits) == 1 else None
+            if shared is not None:
+                w(f"if (t >= {shared}) {{ /* every transition of {st.name} waits as long */")
+                out.ind += 1
             for t in trans:
                 guard = _simplify(self.ex, t.guard, known)
                 if guard is False:
                     continue  # an earlier guard of this state already decides it never holds
-                wait = self.duration(t.after) if t.after is not None else None
-                if wait == "0u":
-                    wait = None  # (t >= 0u is always true, and compilers say so)
+                wait = None if shared is not None else self._wait(t)
                 parts = ([f"t >= {wait}"] if wait else []) + ([] if guard is True else [self.ex.at(guard, AND)])
                 if not parts:
                     w("} else {" if opened else "{")
@@ -295,9 +298,12 @@ class Step:
                 w(f"{'} else if' if opened else 'if'} ({cond}) {{")
                 self._take(out, m, t, clock)
                 opened = True
-                if t.after is None and not isinstance(guard, bool):
+                if wait is None and not isinstance(guard, bool):
                     _learn(self.ex, guard, False, known)
             if opened:
+                w("}")
+            if shared is not None:
+                out.ind -= 1
                 w("}")
             w("break;")
             out.ind -= 1
@@ -317,6 +323,11 @@ class Step:
             out.ind -= 1
             w("}")
         self._state_outs(out, m)
+
+    def _wait(self, t: ir.Transition) -> str | None:
+        """The tick count a transition waits for, None when it need not wait."""
+        wait = self.duration(t.after) if t.after is not None else None
+        return None if wait == "0u" else wait  # (t >= 0u is always true, and compilers say so)
 
     def _take(self, out: Out, m: ir.Machine, t: ir.Transition, clock: bool) -> None:
         out.w(f"    /* -> {m.states[t.dst].name}, {self.cite(t.loc)}: {comment(t.text)} */")
@@ -635,5 +646,6 @@ def _visit(e: ir.Expr, ctx: _Ctx, inline: dict[str, str], uses: dict[str, list[_
 
 
 def _exclusive(ctxs: list[_Ctx]) -> bool:
-    return (bool(ctxs) and _TOP not in ctxs and len({c[:2] for c in ctxs}) == 1
-            and len(set(ctxs)) == len(ctxs))
+    """All uses in the cases of one machine's switch (several in one case read the same pure
+    value, which the compiler computes once)."""
+    return bool(ctxs) and _TOP not in ctxs and len({c[:2] for c in ctxs}) == 1
