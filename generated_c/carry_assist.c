@@ -399,131 +399,88 @@ int carry_assist_set_param(carry_assist_params *p, carry_assist_param_id id, dou
     }
 }
 
+/* The float setter's checks by parameter id: 1 range, 2 range and a whole number (an enum index),
+ * 0 none here; the bounds rounded inward to float (one table instead of a compare per case). */
+static const uint8_t gs_setf_check[20] = {2u, 1u, 1u, 1u, 1u, 1u, 1u, 1u, 1u, 1u, 1u, 1u, 2u, 2u, 1u, 1u, 1u, 2u, 1u,
+        1u};
+static const float gs_setf_lo[20] = {0.0f, 0.0f, 0.05f, 0.0f, 0.0f, 0.0f, 0.0f, 0.0f, 0.0f, 0.0f, 100.0f, 0.0f, 0.0f,
+        0.0f, 0.0f, 0.0f, 0.0f, 0.0f, 0.0f, 0.0f};
+static const float gs_setf_hi[20] = {2.0f, 40.0f, 1.0f, 1.0f, 1.0f, 1.0f, 1000.0f, 1000.0f, 2.0f, 2.0f, 10000.0f,
+        1000.0f, 1.0f, 1.0f, 500.0f, 200.0f, 500.0f, 4.0f, 500.0f, 500.0f};
+
 int carry_assist_set_param_f(carry_assist_params *p, carry_assist_param_id id, float value)
 {
-    switch (id) {
-    case CARRY_ASSIST_PARAM_FRAMEWORK: /* spec/carry_assist.yaml:19 */
-        if (!(value >= 0.0f && value <= 2.0f) || (float)(uint8_t)value != value) {
+    if ((uint32_t)id < 20u && gs_setf_check[id] != 0u) {
+        if (!(value >= gs_setf_lo[id] && value <= gs_setf_hi[id])) {
             return CARRY_ASSIST_ERANGE;
         }
+        if (gs_setf_check[id] == 2u && (float)(uint8_t)value != value) {
+            return CARRY_ASSIST_ERANGE;
+        }
+    }
+    switch (id) {
+    case CARRY_ASSIST_PARAM_FRAMEWORK: /* spec/carry_assist.yaml:19 */
         p->framework = (uint8_t)value;
         return CARRY_ASSIST_OK;
     case CARRY_ASSIST_PARAM_K_MYO: /* spec/carry_assist.yaml:20 */
-        if (!(value >= 0.0f && value <= 40.0f)) {
-            return CARRY_ASSIST_ERANGE;
-        }
         p->k_myo = value;
         return CARRY_ASSIST_OK;
     case CARRY_ASSIST_PARAM_EMG_MAX: /* spec/carry_assist.yaml:21 */
-        if (!(value >= 0.05f && value <= 1.0f)) {
-            return CARRY_ASSIST_ERANGE;
-        }
         p->emg_max = value;
         return CARRY_ASSIST_OK;
     case CARRY_ASSIST_PARAM_K_DOUBLE: /* spec/carry_assist.yaml:22 */
-        if (!(value >= 0.0f && value <= 1.0f)) {
-            return CARRY_ASSIST_ERANGE;
-        }
         p->k_double = value;
         return CARRY_ASSIST_OK;
     case CARRY_ASSIST_PARAM_K_SINGLE: /* spec/carry_assist.yaml:23 */
-        if (!(value >= 0.0f && value <= 1.0f)) {
-            return CARRY_ASSIST_ERANGE;
-        }
         p->k_single = value;
         return CARRY_ASSIST_OK;
     case CARRY_ASSIST_PARAM_K_SWING: /* spec/carry_assist.yaml:24 */
-        if (!(value >= 0.0f && value <= 1.0f)) {
-            return CARRY_ASSIST_ERANGE;
-        }
         p->k_swing = value;
         return CARRY_ASSIST_OK;
     case CARRY_ASSIST_PARAM_FSR_ON: /* spec/carry_assist.yaml:25 */
-        if (!(value >= 0.0f && value <= 1000.0f)) {
-            return CARRY_ASSIST_ERANGE;
-        }
         p->fsr_on = value;
         return CARRY_ASSIST_OK;
     case CARRY_ASSIST_PARAM_FSR_OFF: /* spec/carry_assist.yaml:26 */
-        if (!(value >= 0.0f && value <= 1000.0f)) {
-            return CARRY_ASSIST_ERANGE;
-        }
         p->fsr_off = value;
         return CARRY_ASSIST_OK;
     case CARRY_ASSIST_PARAM_FSR2_ON: /* spec/carry_assist.yaml:27 */
-        if (!(value >= 0.0f && value <= 2.0f)) {
-            return CARRY_ASSIST_ERANGE;
-        }
         p->fsr2_on = value;
         return CARRY_ASSIST_OK;
     case CARRY_ASSIST_PARAM_FSR2_OFF: /* spec/carry_assist.yaml:28 */
-        if (!(value >= 0.0f && value <= 2.0f)) {
-            return CARRY_ASSIST_ERANGE;
-        }
         p->fsr2_off = value;
         return CARRY_ASSIST_OK;
     case CARRY_ASSIST_PARAM_FSR2_AVG_MS: /* spec/carry_assist.yaml:29 */
-        if (!(value >= 100.0f && value <= 10000.0f)) {
-            return CARRY_ASSIST_ERANGE;
-        }
         p->fsr2_avg_ms = value;
         p->fsr2_avg_ms__alpha = gs_alpha_f(p->fsr2_avg_ms);
         return CARRY_ASSIST_OK;
     case CARRY_ASSIST_PARAM_FSR2_MIN: /* spec/carry_assist.yaml:30 */
-        if (!(value >= 0.0f && value <= 1000.0f)) {
-            return CARRY_ASSIST_ERANGE;
-        }
         p->fsr2_min = value;
         return CARRY_ASSIST_OK;
     case CARRY_ASSIST_PARAM_HIP_SIGN: /* spec/carry_assist.yaml:31 */
-        if (!(value >= 0.0f && value <= 1.0f) || (float)(uint8_t)value != value) {
-            return CARRY_ASSIST_ERANGE;
-        }
         p->hip_sign = (uint8_t)value;
         return CARRY_ASSIST_OK;
     case CARRY_ASSIST_PARAM_STANCE_CROSS: /* spec/carry_assist.yaml:32 */
-        if (!(value >= 0.0f && value <= 1.0f) || (float)(uint8_t)value != value) {
-            return CARRY_ASSIST_ERANGE;
-        }
         p->stance_cross = (uint8_t)value;
         return CARRY_ASSIST_OK;
     case CARRY_ASSIST_PARAM_PEAK_MIN: /* spec/carry_assist.yaml:33 */
-        if (!(value >= 0.0f && value <= 500.0f)) {
-            return CARRY_ASSIST_ERANGE;
-        }
         p->peak_min = value;
         return CARRY_ASSIST_OK;
     case CARRY_ASSIST_PARAM_HIP_LP_MS: /* spec/carry_assist.yaml:34 */
-        if (!(value >= 0.0f && value <= 200.0f)) {
-            return CARRY_ASSIST_ERANGE;
-        }
         p->hip_lp_ms = value;
         p->hip_lp_ms__alpha = gs_alpha_f(p->hip_lp_ms);
         return CARRY_ASSIST_OK;
     case CARRY_ASSIST_PARAM_DEBOUNCE_MS: /* spec/carry_assist.yaml:35 */
-        if (!(value >= 0.0f && value <= 500.0f)) {
-            return CARRY_ASSIST_ERANGE;
-        }
         p->debounce_ms = value;
         p->debounce_ms__ticks = gs_ms_to_ticks_f(p->debounce_ms);
         return CARRY_ASSIST_OK;
     case CARRY_ASSIST_PARAM_RAMP: /* spec/carry_assist.yaml:36 */
-        if (!(value >= 0.0f && value <= 4.0f) || (float)(uint8_t)value != value) {
-            return CARRY_ASSIST_ERANGE;
-        }
         p->ramp = (uint8_t)value;
         return CARRY_ASSIST_OK;
     case CARRY_ASSIST_PARAM_RAMP_ON_MS: /* spec/carry_assist.yaml:37 */
-        if (!(value >= 0.0f && value <= 500.0f)) {
-            return CARRY_ASSIST_ERANGE;
-        }
         p->ramp_on_ms = value;
         p->ramp_on_ms__ticks = gs_ms_to_ticks_f(p->ramp_on_ms);
         return CARRY_ASSIST_OK;
     case CARRY_ASSIST_PARAM_RAMP_OFF_MS: /* spec/carry_assist.yaml:38 */
-        if (!(value >= 0.0f && value <= 500.0f)) {
-            return CARRY_ASSIST_ERANGE;
-        }
         p->ramp_off_ms = value;
         p->ramp_off_ms__ticks = gs_ms_to_ticks_f(p->ramp_off_ms);
         return CARRY_ASSIST_OK;
@@ -664,70 +621,42 @@ static inline float gs_sig_front_r(const carry_assist_inputs *in, bool sig__fs2)
     return sig__fs2 ? in->fsr_r[6] : in->fsr_r[4] + in->fsr_r[5] + in->fsr_r[6] + in->fsr_r[7];
 }
 
-/* signal mean2_l, spec/carry_assist.yaml:54 */
-static inline float gs_sig_mean2_l(float lp_mean2_l_1)
-{
-    return lp_mean2_l_1;
-}
-
-/* signal mean2_r, spec/carry_assist.yaml:55 */
-static inline float gs_sig_mean2_r(float lp_mean2_r_3)
-{
-    return lp_mean2_r_3;
-}
-
-/* signal f_on_l, spec/carry_assist.yaml:56 */
-static inline float gs_sig_f_on_l(const carry_assist_params *p, float lp_mean2_l_1, bool sig__fs2)
-{
-    return sig__fs2 ? gs_max(p->fsr2_on * gs_sig_mean2_l(lp_mean2_l_1), p->fsr2_min) : p->fsr_on;
-}
-
 /* signal f_off_l, spec/carry_assist.yaml:57 */
-static inline float gs_sig_f_off_l(const carry_assist_params *p, float lp_mean2_l_1, bool sig__fs2)
+static inline float gs_sig_f_off_l(const carry_assist_params *p, bool sig__fs2, float sig__mean2_l)
 {
-    return sig__fs2 ? gs_max(p->fsr2_off * gs_sig_mean2_l(lp_mean2_l_1), p->fsr2_min) : p->fsr_off;
-}
-
-/* signal f_on_r, spec/carry_assist.yaml:58 */
-static inline float gs_sig_f_on_r(const carry_assist_params *p, float lp_mean2_r_3, bool sig__fs2)
-{
-    return sig__fs2 ? gs_max(p->fsr2_on * gs_sig_mean2_r(lp_mean2_r_3), p->fsr2_min) : p->fsr_on;
+    return sig__fs2 ? gs_max(p->fsr2_off * sig__mean2_l, p->fsr2_min) : p->fsr_off;
 }
 
 /* signal f_off_r, spec/carry_assist.yaml:59 */
-static inline float gs_sig_f_off_r(const carry_assist_params *p, float lp_mean2_r_3, bool sig__fs2)
+static inline float gs_sig_f_off_r(const carry_assist_params *p, bool sig__fs2, float sig__mean2_r)
 {
-    return sig__fs2 ? gs_max(p->fsr2_off * gs_sig_mean2_r(lp_mean2_r_3), p->fsr2_min) : p->fsr_off;
+    return sig__fs2 ? gs_max(p->fsr2_off * sig__mean2_r, p->fsr2_min) : p->fsr_off;
 }
 
 /* signal load_l, spec/carry_assist.yaml:64 */
-static inline bool gs_sig_load_l(const carry_assist_inputs *in, const carry_assist_params *p, float lp_mean2_l_1,
-          bool sig__fs2)
+static inline bool gs_sig_load_l(const carry_assist_inputs *in, float sig__f_on_l, bool sig__fs2)
 {
-    return gs_sig_back_l(in, sig__fs2) > gs_sig_f_on_l(p, lp_mean2_l_1, sig__fs2) || gs_sig_front_l(in, sig__fs2)
-            > gs_sig_f_on_l(p, lp_mean2_l_1, sig__fs2);
+    return gs_sig_back_l(in, sig__fs2) > sig__f_on_l || gs_sig_front_l(in, sig__fs2) > sig__f_on_l;
 }
 
 /* signal unload_l, spec/carry_assist.yaml:65 */
-static inline bool gs_sig_unload_l(const carry_assist_inputs *in, const carry_assist_params *p, float lp_mean2_l_1,
-          bool sig__fs2)
+static inline bool gs_sig_unload_l(const carry_assist_inputs *in, const carry_assist_params *p, bool sig__fs2,
+          float sig__mean2_l)
 {
-    return gs_sig_back_l(in, sig__fs2) + gs_sig_front_l(in, sig__fs2) < gs_sig_f_off_l(p, lp_mean2_l_1, sig__fs2);
+    return gs_sig_back_l(in, sig__fs2) + gs_sig_front_l(in, sig__fs2) < gs_sig_f_off_l(p, sig__fs2, sig__mean2_l);
 }
 
 /* signal load_r, spec/carry_assist.yaml:66 */
-static inline bool gs_sig_load_r(const carry_assist_inputs *in, const carry_assist_params *p, float lp_mean2_r_3,
-          bool sig__fs2)
+static inline bool gs_sig_load_r(const carry_assist_inputs *in, float sig__f_on_r, bool sig__fs2)
 {
-    return gs_sig_back_r(in, sig__fs2) > gs_sig_f_on_r(p, lp_mean2_r_3, sig__fs2) || gs_sig_front_r(in, sig__fs2)
-            > gs_sig_f_on_r(p, lp_mean2_r_3, sig__fs2);
+    return gs_sig_back_r(in, sig__fs2) > sig__f_on_r || gs_sig_front_r(in, sig__fs2) > sig__f_on_r;
 }
 
 /* signal unload_r, spec/carry_assist.yaml:67 */
-static inline bool gs_sig_unload_r(const carry_assist_inputs *in, const carry_assist_params *p, float lp_mean2_r_3,
-          bool sig__fs2)
+static inline bool gs_sig_unload_r(const carry_assist_inputs *in, const carry_assist_params *p, bool sig__fs2,
+          float sig__mean2_r)
 {
-    return gs_sig_back_r(in, sig__fs2) + gs_sig_front_r(in, sig__fs2) < gs_sig_f_off_r(p, lp_mean2_r_3, sig__fs2);
+    return gs_sig_back_r(in, sig__fs2) + gs_sig_front_r(in, sig__fs2) < gs_sig_f_off_r(p, sig__fs2, sig__mean2_r);
 }
 
 /* signal cross_l, spec/carry_assist.yaml:73 */
@@ -793,7 +722,7 @@ void carry_assist_step(carry_assist_state *s, const carry_assist_params *p, cons
     const float lp_mean2_l_1 = (first || !gs_is_finite(s->lp_mean2_l_1)) ? lp_mean2_l_1__in
         : s->lp_mean2_l_1 + p->fsr2_avg_ms__alpha * (lp_mean2_l_1__in - s->lp_mean2_l_1);
     s->lp_mean2_l_1 = lp_mean2_l_1;
-    /* signal mean2_l, spec/carry_assist.yaml:54: gs_sig_mean2_l(), evaluated where machine leg_l needs it */
+    const float sig__mean2_l = lp_mean2_l_1; /* spec/carry_assist.yaml:54 */
     const float lp_mean2_r__in = in->fsr_r[0] + in->fsr_r[6]; /* lowpass(), spec/carry_assist.yaml:55 */
     const float lp_mean2_r = (first || !gs_is_finite(s->lp_mean2_r)) ? lp_mean2_r__in
         : s->lp_mean2_r + p->fsr2_avg_ms__alpha * (lp_mean2_r__in - s->lp_mean2_r);
@@ -802,10 +731,12 @@ void carry_assist_step(carry_assist_state *s, const carry_assist_params *p, cons
     const float lp_mean2_r_3 = (first || !gs_is_finite(s->lp_mean2_r_3)) ? lp_mean2_r_3__in
         : s->lp_mean2_r_3 + p->fsr2_avg_ms__alpha * (lp_mean2_r_3__in - s->lp_mean2_r_3);
     s->lp_mean2_r_3 = lp_mean2_r_3;
-    /* signal mean2_r, spec/carry_assist.yaml:55: gs_sig_mean2_r(), evaluated where machine leg_r needs it */
-    /* signal f_on_l, spec/carry_assist.yaml:56: gs_sig_f_on_l(), evaluated where machine leg_l needs it */
+    const float sig__mean2_r = lp_mean2_r_3; /* spec/carry_assist.yaml:55 */
+    /* spec/carry_assist.yaml:56 */
+    const float sig__f_on_l = sig__fs2 ? gs_max(p->fsr2_on * sig__mean2_l, p->fsr2_min) : p->fsr_on;
     /* signal f_off_l, spec/carry_assist.yaml:57: gs_sig_f_off_l(), evaluated where machine leg_l needs it */
-    /* signal f_on_r, spec/carry_assist.yaml:58: gs_sig_f_on_r(), evaluated where machine leg_r needs it */
+    /* spec/carry_assist.yaml:58 */
+    const float sig__f_on_r = sig__fs2 ? gs_max(p->fsr2_on * sig__mean2_r, p->fsr2_min) : p->fsr_on;
     /* signal f_off_r, spec/carry_assist.yaml:59: gs_sig_f_off_r(), evaluated where machine leg_r needs it */
     /* signal load_l, spec/carry_assist.yaml:64: gs_sig_load_l(), evaluated where machine leg_l needs it */
     /* signal unload_l, spec/carry_assist.yaml:65: gs_sig_unload_l(), evaluated where machine leg_l needs it */
@@ -848,29 +779,25 @@ void carry_assist_step(carry_assist_state *s, const carry_assist_params *p, cons
         }
         switch (st__leg_l) {
         case CARRY_ASSIST_LEG_L_STANCE:
-            if (t >= p->debounce_ms__ticks) { /* every transition of stance waits as long */
-                if (!sig__av && gs_sig_unload_l(in, p, lp_mean2_l_1, sig__fs2)) {
-                    /* -> swing, spec/carry_assist.yaml:92: not av and unload_l */
-                    st__leg_l = CARRY_ASSIST_LEG_L_SWING;
-                    t = 0u;
-                } else if (sig__av && gs_sig_peak_l(p, prev2_hv_l, prev_hv_l, sig__hv_l)) {
-                    /* -> swing, spec/carry_assist.yaml:94: av and peak_l */
-                    st__leg_l = CARRY_ASSIST_LEG_L_SWING;
-                    t = 0u;
-                }
+            if (t >= p->debounce_ms__ticks && !sig__av && gs_sig_unload_l(in, p, sig__fs2, sig__mean2_l)) {
+                /* -> swing, spec/carry_assist.yaml:92: not av and unload_l */
+                st__leg_l = CARRY_ASSIST_LEG_L_SWING;
+                t = 0u;
+            } else if (t >= p->debounce_ms__ticks && sig__av && gs_sig_peak_l(p, prev2_hv_l, prev_hv_l, sig__hv_l)) {
+                /* -> swing, spec/carry_assist.yaml:94: av and peak_l */
+                st__leg_l = CARRY_ASSIST_LEG_L_SWING;
+                t = 0u;
             }
             break;
         case CARRY_ASSIST_LEG_L_SWING:
-            if (t >= p->debounce_ms__ticks) { /* every transition of swing waits as long */
-                if (!sig__av && gs_sig_load_l(in, p, lp_mean2_l_1, sig__fs2)) {
-                    /* -> stance, spec/carry_assist.yaml:91: not av and load_l */
-                    st__leg_l = CARRY_ASSIST_LEG_L_STANCE;
-                    t = 0u;
-                } else if (sig__av && gs_sig_cross_l(p, prev_hv_r, sig__hv_r)) {
-                    /* -> stance, spec/carry_assist.yaml:93: av and cross_l */
-                    st__leg_l = CARRY_ASSIST_LEG_L_STANCE;
-                    t = 0u;
-                }
+            if (t >= p->debounce_ms__ticks && !sig__av && gs_sig_load_l(in, sig__f_on_l, sig__fs2)) {
+                /* -> stance, spec/carry_assist.yaml:91: not av and load_l */
+                st__leg_l = CARRY_ASSIST_LEG_L_STANCE;
+                t = 0u;
+            } else if (t >= p->debounce_ms__ticks && sig__av && gs_sig_cross_l(p, prev_hv_r, sig__hv_r)) {
+                /* -> stance, spec/carry_assist.yaml:93: av and cross_l */
+                st__leg_l = CARRY_ASSIST_LEG_L_STANCE;
+                t = 0u;
             }
             break;
         default: /* defensive: not a state of leg_l; enter stance */
@@ -890,29 +817,25 @@ void carry_assist_step(carry_assist_state *s, const carry_assist_params *p, cons
         }
         switch (st__leg_r) {
         case CARRY_ASSIST_LEG_R_STANCE:
-            if (t >= p->debounce_ms__ticks) { /* every transition of stance waits as long */
-                if (!sig__av && gs_sig_unload_r(in, p, lp_mean2_r_3, sig__fs2)) {
-                    /* -> swing, spec/carry_assist.yaml:103: not av and unload_r */
-                    st__leg_r = CARRY_ASSIST_LEG_R_SWING;
-                    t = 0u;
-                } else if (sig__av && gs_sig_peak_r(p, prev2_hv_r, prev_hv_r, sig__hv_r)) {
-                    /* -> swing, spec/carry_assist.yaml:105: av and peak_r */
-                    st__leg_r = CARRY_ASSIST_LEG_R_SWING;
-                    t = 0u;
-                }
+            if (t >= p->debounce_ms__ticks && !sig__av && gs_sig_unload_r(in, p, sig__fs2, sig__mean2_r)) {
+                /* -> swing, spec/carry_assist.yaml:103: not av and unload_r */
+                st__leg_r = CARRY_ASSIST_LEG_R_SWING;
+                t = 0u;
+            } else if (t >= p->debounce_ms__ticks && sig__av && gs_sig_peak_r(p, prev2_hv_r, prev_hv_r, sig__hv_r)) {
+                /* -> swing, spec/carry_assist.yaml:105: av and peak_r */
+                st__leg_r = CARRY_ASSIST_LEG_R_SWING;
+                t = 0u;
             }
             break;
         case CARRY_ASSIST_LEG_R_SWING:
-            if (t >= p->debounce_ms__ticks) { /* every transition of swing waits as long */
-                if (!sig__av && gs_sig_load_r(in, p, lp_mean2_r_3, sig__fs2)) {
-                    /* -> stance, spec/carry_assist.yaml:102: not av and load_r */
-                    st__leg_r = CARRY_ASSIST_LEG_R_STANCE;
-                    t = 0u;
-                } else if (sig__av && gs_sig_cross_r(p, prev_hv_l, sig__hv_l)) {
-                    /* -> stance, spec/carry_assist.yaml:104: av and cross_r */
-                    st__leg_r = CARRY_ASSIST_LEG_R_STANCE;
-                    t = 0u;
-                }
+            if (t >= p->debounce_ms__ticks && !sig__av && gs_sig_load_r(in, sig__f_on_r, sig__fs2)) {
+                /* -> stance, spec/carry_assist.yaml:102: not av and load_r */
+                st__leg_r = CARRY_ASSIST_LEG_R_STANCE;
+                t = 0u;
+            } else if (t >= p->debounce_ms__ticks && sig__av && gs_sig_cross_r(p, prev_hv_l, sig__hv_l)) {
+                /* -> stance, spec/carry_assist.yaml:104: av and cross_r */
+                st__leg_r = CARRY_ASSIST_LEG_R_STANCE;
+                t = 0u;
             }
             break;
         default: /* defensive: not a state of leg_r; enter stance */

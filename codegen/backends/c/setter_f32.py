@@ -237,32 +237,58 @@ class SetterF32:
 
     # ------------------------------------------------------------- the setter
 
+    def _tabled(self, p: ir.Param) -> tuple[float, float, int] | None:
+        """(lo, hi, check) of a parameter the bounds table checks (check 2: also a whole number)."""
+        if p.kind is Ty.ENUM:
+            return 0.0, float(len(p.members) - 1), 2
+        if p.kind is Ty.REAL:
+            lo, hi = bound_up(float(p.lo)), bound_down(float(p.hi))
+            if math.isfinite(lo) and math.isfinite(hi):
+                return lo, hi, 1
+        return None  # a bool, or a bound beyond the float range: checked in its case
+
     def function(self, derive: Derive, ticks: set[str], alphas: set[str]) -> list[str]:
         """The setter's lines; `derive(out, p)` writes the double setter's derivations (the fallback)."""
         spec, n, names = self.spec, self.names.n, self.names
         out = Out()
         w = out.w
+        table = [self._tabled(p) for p in spec.params]
+        if any(t is not None for t in table):
+            rows = [t or (0.0, 0.0, 0) for t in table]
+            w("/* The float setter's checks by parameter id: 1 range, 2 range and a whole number (an enum index),")
+            w(" * 0 none here; the bounds rounded inward to float (one table instead of a compare per case). */")
+            w(f"static const uint8_t gs_setf_check[{len(rows)}] = {{{', '.join(f'{c}u' for _, _, c in rows)}}};")
+            w(f"static const float gs_setf_lo[{len(rows)}] = {{{', '.join(f32_lit(lo) for lo, _, _ in rows)}}};")
+            w(f"static const float gs_setf_hi[{len(rows)}] = {{{', '.join(f32_lit(hi) for _, hi, _ in rows)}}};")
+            w()
         w(f"int {n}_set_param_f({n}_params *p, {n}_param_id id, float value)")
         w("{")
         out.ind = 1
         if not spec.params:
             w("(void)p;")
             w("(void)value;")
+        if any(t is not None for t in table):
+            w(f"if ((uint32_t)id < {len(table)}u && gs_setf_check[id] != 0u) {{")
+            w("    if (!(value >= gs_setf_lo[id] && value <= gs_setf_hi[id])) {")
+            w(f"        return {names.P}_ERANGE;")
+            w("    }")
+            w("    if (gs_setf_check[id] == 2u && (float)(uint8_t)value != value) {")
+            w(f"        return {names.P}_ERANGE;")
+            w("    }")
+            w("}")
         w("switch (id) {")
-        for p in spec.params:
+        for p, t in zip(spec.params, table, strict=True):
             w(f"case {names.param_const(p)}: /* {self.cite(p.loc)} */")
             out.ind += 1
             if p.kind is Ty.ENUM:
-                w(f"if (!(value >= 0.0f && value <= {len(p.members) - 1}.0f) || (float)(uint8_t)value != value) {{")
-                w(f"    return {names.P}_ERANGE;")
-                w("}")
                 w(f"p->{p.name} = (uint8_t)value;")
             elif p.kind is Ty.BOOL:
                 w(f"p->{p.name} = value != 0.0f;")
             else:
-                w(f"if (!({range_test(float(p.lo), float(p.hi))})) {{")
-                w(f"    return {names.P}_ERANGE;")
-                w("}")
+                if t is None:
+                    w(f"if (!({range_test(float(p.lo), float(p.hi))})) {{")
+                    w(f"    return {names.P}_ERANGE;")
+                    w("}")
                 w(f"p->{p.name} = value;" if self.f32 else f"p->{p.name} = (double)value;")
             self._derive(out, p, derive, ticks, alphas)
             w(f"return {names.P}_OK;")
