@@ -268,3 +268,16 @@ def test_generated_traces_equal_model_and_linux_runtime(builds: _Builds, capsys:
     framework = data.draw(st.sampled_from([FOOT, AV]), label="framework")
     trace = data.draw(traces_for(builds.spec(framework), max_ticks=120), label="trace")
     _check_run(builds, "mps2-an386", framework, trace, capsys)
+
+
+def test_readme_firmware_line_names_real_options() -> None:
+    import shlex
+
+    from gaitspec.cli import build_parser
+
+    text = (ROOT / "README.md").read_text(encoding="utf-8")
+    block = text.split("## The firmware on a Cortex-M4F", 1)[1].split("```sh", 1)[1].split("```", 1)[0]
+    words = shlex.split(block.strip())
+    args = build_parser().parse_args(words[1:])  # exits (SystemExit) on an unknown option
+    assert words[0] == "gaitspec" and args.command == "firmware" and args.target in fb.TARGETS
+    assert (ROOT / args.qemu).exists() and (ROOT / args.spec).exists()
