@@ -621,42 +621,70 @@ static inline float gs_sig_front_r(const carry_assist_inputs *in, bool sig__fs2)
     return sig__fs2 ? in->fsr_r[6] : in->fsr_r[4] + in->fsr_r[5] + in->fsr_r[6] + in->fsr_r[7];
 }
 
-/* signal f_off_l, spec/carry_assist.yaml:57 */
-static inline float gs_sig_f_off_l(const carry_assist_params *p, bool sig__fs2, float sig__mean2_l)
+/* signal mean2_l, spec/carry_assist.yaml:54 */
+static inline float gs_sig_mean2_l(float lp_mean2_l_1)
 {
-    return sig__fs2 ? gs_max(p->fsr2_off * sig__mean2_l, p->fsr2_min) : p->fsr_off;
+    return lp_mean2_l_1;
+}
+
+/* signal mean2_r, spec/carry_assist.yaml:55 */
+static inline float gs_sig_mean2_r(float lp_mean2_r_3)
+{
+    return lp_mean2_r_3;
+}
+
+/* signal f_on_l, spec/carry_assist.yaml:56 */
+static inline float gs_sig_f_on_l(const carry_assist_params *p, float lp_mean2_l_1, bool sig__fs2)
+{
+    return sig__fs2 ? gs_max(p->fsr2_on * gs_sig_mean2_l(lp_mean2_l_1), p->fsr2_min) : p->fsr_on;
+}
+
+/* signal f_off_l, spec/carry_assist.yaml:57 */
+static inline float gs_sig_f_off_l(const carry_assist_params *p, float lp_mean2_l_1, bool sig__fs2)
+{
+    return sig__fs2 ? gs_max(p->fsr2_off * gs_sig_mean2_l(lp_mean2_l_1), p->fsr2_min) : p->fsr_off;
+}
+
+/* signal f_on_r, spec/carry_assist.yaml:58 */
+static inline float gs_sig_f_on_r(const carry_assist_params *p, float lp_mean2_r_3, bool sig__fs2)
+{
+    return sig__fs2 ? gs_max(p->fsr2_on * gs_sig_mean2_r(lp_mean2_r_3), p->fsr2_min) : p->fsr_on;
 }
 
 /* signal f_off_r, spec/carry_assist.yaml:59 */
-static inline float gs_sig_f_off_r(const carry_assist_params *p, bool sig__fs2, float sig__mean2_r)
+static inline float gs_sig_f_off_r(const carry_assist_params *p, float lp_mean2_r_3, bool sig__fs2)
 {
-    return sig__fs2 ? gs_max(p->fsr2_off * sig__mean2_r, p->fsr2_min) : p->fsr_off;
+    return sig__fs2 ? gs_max(p->fsr2_off * gs_sig_mean2_r(lp_mean2_r_3), p->fsr2_min) : p->fsr_off;
 }
 
 /* signal load_l, spec/carry_assist.yaml:64 */
-static inline bool gs_sig_load_l(const carry_assist_inputs *in, float sig__f_on_l, bool sig__fs2)
+static inline bool gs_sig_load_l(const carry_assist_inputs *in, const carry_assist_params *p, float lp_mean2_l_1,
+          bool sig__fs2)
 {
-    return gs_sig_back_l(in, sig__fs2) > sig__f_on_l || gs_sig_front_l(in, sig__fs2) > sig__f_on_l;
+    return gs_sig_back_l(in, sig__fs2) > gs_sig_f_on_l(p, lp_mean2_l_1, sig__fs2) || gs_sig_front_l(in, sig__fs2)
+            > gs_sig_f_on_l(p, lp_mean2_l_1, sig__fs2);
 }
 
 /* signal unload_l, spec/carry_assist.yaml:65 */
-static inline bool gs_sig_unload_l(const carry_assist_inputs *in, const carry_assist_params *p, bool sig__fs2,
-          float sig__mean2_l)
+static inline bool gs_sig_unload_l(const carry_assist_inputs *in, const carry_assist_params *p, float lp_mean2_l_1,
+          bool sig__fs2)
 {
-    return gs_sig_back_l(in, sig__fs2) + gs_sig_front_l(in, sig__fs2) < gs_sig_f_off_l(p, sig__fs2, sig__mean2_l);
+    return gs_sig_back_l(in, sig__fs2) + gs_sig_front_l(in, sig__fs2) < gs_sig_f_off_l(p, lp_mean2_l_1, sig__fs2);
 }
 
 /* signal load_r, spec/carry_assist.yaml:66 */
-static inline bool gs_sig_load_r(const carry_assist_inputs *in, float sig__f_on_r, bool sig__fs2)
+static inline bool gs_sig_load_r(const carry_assist_inputs *in, const carry_assist_params *p, float lp_mean2_r_3,
+          bool sig__fs2)
 {
-    return gs_sig_back_r(in, sig__fs2) > sig__f_on_r || gs_sig_front_r(in, sig__fs2) > sig__f_on_r;
+    return gs_sig_back_r(in, sig__fs2) > gs_sig_f_on_r(p, lp_mean2_r_3, sig__fs2) || gs_sig_front_r(in, sig__fs2)
+            > gs_sig_f_on_r(p, lp_mean2_r_3, sig__fs2);
 }
 
 /* signal unload_r, spec/carry_assist.yaml:67 */
-static inline bool gs_sig_unload_r(const carry_assist_inputs *in, const carry_assist_params *p, bool sig__fs2,
-          float sig__mean2_r)
+static inline bool gs_sig_unload_r(const carry_assist_inputs *in, const carry_assist_params *p, float lp_mean2_r_3,
+          bool sig__fs2)
 {
-    return gs_sig_back_r(in, sig__fs2) + gs_sig_front_r(in, sig__fs2) < gs_sig_f_off_r(p, sig__fs2, sig__mean2_r);
+    return gs_sig_back_r(in, sig__fs2) + gs_sig_front_r(in, sig__fs2) < gs_sig_f_off_r(p, lp_mean2_r_3, sig__fs2);
 }
 
 /* signal cross_l, spec/carry_assist.yaml:73 */
@@ -722,7 +750,7 @@ void carry_assist_step(carry_assist_state *s, const carry_assist_params *p, cons
     const float lp_mean2_l_1 = (first || !gs_is_finite(s->lp_mean2_l_1)) ? lp_mean2_l_1__in
         : s->lp_mean2_l_1 + p->fsr2_avg_ms__alpha * (lp_mean2_l_1__in - s->lp_mean2_l_1);
     s->lp_mean2_l_1 = lp_mean2_l_1;
-    const float sig__mean2_l = lp_mean2_l_1; /* spec/carry_assist.yaml:54 */
+    /* signal mean2_l, spec/carry_assist.yaml:54: gs_sig_mean2_l(), evaluated where machine leg_l needs it */
     const float lp_mean2_r__in = in->fsr_r[0] + in->fsr_r[6]; /* lowpass(), spec/carry_assist.yaml:55 */
     const float lp_mean2_r = (first || !gs_is_finite(s->lp_mean2_r)) ? lp_mean2_r__in
         : s->lp_mean2_r + p->fsr2_avg_ms__alpha * (lp_mean2_r__in - s->lp_mean2_r);
@@ -731,12 +759,10 @@ void carry_assist_step(carry_assist_state *s, const carry_assist_params *p, cons
     const float lp_mean2_r_3 = (first || !gs_is_finite(s->lp_mean2_r_3)) ? lp_mean2_r_3__in
         : s->lp_mean2_r_3 + p->fsr2_avg_ms__alpha * (lp_mean2_r_3__in - s->lp_mean2_r_3);
     s->lp_mean2_r_3 = lp_mean2_r_3;
-    const float sig__mean2_r = lp_mean2_r_3; /* spec/carry_assist.yaml:55 */
-    /* spec/carry_assist.yaml:56 */
-    const float sig__f_on_l = sig__fs2 ? gs_max(p->fsr2_on * sig__mean2_l, p->fsr2_min) : p->fsr_on;
+    /* signal mean2_r, spec/carry_assist.yaml:55: gs_sig_mean2_r(), evaluated where machine leg_r needs it */
+    /* signal f_on_l, spec/carry_assist.yaml:56: gs_sig_f_on_l(), evaluated where machine leg_l needs it */
     /* signal f_off_l, spec/carry_assist.yaml:57: gs_sig_f_off_l(), evaluated where machine leg_l needs it */
-    /* spec/carry_assist.yaml:58 */
-    const float sig__f_on_r = sig__fs2 ? gs_max(p->fsr2_on * sig__mean2_r, p->fsr2_min) : p->fsr_on;
+    /* signal f_on_r, spec/carry_assist.yaml:58: gs_sig_f_on_r(), evaluated where machine leg_r needs it */
     /* signal f_off_r, spec/carry_assist.yaml:59: gs_sig_f_off_r(), evaluated where machine leg_r needs it */
     /* signal load_l, spec/carry_assist.yaml:64: gs_sig_load_l(), evaluated where machine leg_l needs it */
     /* signal unload_l, spec/carry_assist.yaml:65: gs_sig_unload_l(), evaluated where machine leg_l needs it */
@@ -779,25 +805,29 @@ void carry_assist_step(carry_assist_state *s, const carry_assist_params *p, cons
         }
         switch (st__leg_l) {
         case CARRY_ASSIST_LEG_L_STANCE:
-            if (t >= p->debounce_ms__ticks && !sig__av && gs_sig_unload_l(in, p, sig__fs2, sig__mean2_l)) {
-                /* -> swing, spec/carry_assist.yaml:92: not av and unload_l */
-                st__leg_l = CARRY_ASSIST_LEG_L_SWING;
-                t = 0u;
-            } else if (t >= p->debounce_ms__ticks && sig__av && gs_sig_peak_l(p, prev2_hv_l, prev_hv_l, sig__hv_l)) {
-                /* -> swing, spec/carry_assist.yaml:94: av and peak_l */
-                st__leg_l = CARRY_ASSIST_LEG_L_SWING;
-                t = 0u;
+            if (t >= p->debounce_ms__ticks) { /* every transition of stance waits as long */
+                if (!sig__av && gs_sig_unload_l(in, p, lp_mean2_l_1, sig__fs2)) {
+                    /* -> swing, spec/carry_assist.yaml:92: not av and unload_l */
+                    st__leg_l = CARRY_ASSIST_LEG_L_SWING;
+                    t = 0u;
+                } else if (sig__av && gs_sig_peak_l(p, prev2_hv_l, prev_hv_l, sig__hv_l)) {
+                    /* -> swing, spec/carry_assist.yaml:94: av and peak_l */
+                    st__leg_l = CARRY_ASSIST_LEG_L_SWING;
+                    t = 0u;
+                }
             }
             break;
         case CARRY_ASSIST_LEG_L_SWING:
-            if (t >= p->debounce_ms__ticks && !sig__av && gs_sig_load_l(in, sig__f_on_l, sig__fs2)) {
-                /* -> stance, spec/carry_assist.yaml:91: not av and load_l */
-                st__leg_l = CARRY_ASSIST_LEG_L_STANCE;
-                t = 0u;
-            } else if (t >= p->debounce_ms__ticks && sig__av && gs_sig_cross_l(p, prev_hv_r, sig__hv_r)) {
-                /* -> stance, spec/carry_assist.yaml:93: av and cross_l */
-                st__leg_l = CARRY_ASSIST_LEG_L_STANCE;
-                t = 0u;
+            if (t >= p->debounce_ms__ticks) { /* every transition of swing waits as long */
+                if (!sig__av && gs_sig_load_l(in, p, lp_mean2_l_1, sig__fs2)) {
+                    /* -> stance, spec/carry_assist.yaml:91: not av and load_l */
+                    st__leg_l = CARRY_ASSIST_LEG_L_STANCE;
+                    t = 0u;
+                } else if (sig__av && gs_sig_cross_l(p, prev_hv_r, sig__hv_r)) {
+                    /* -> stance, spec/carry_assist.yaml:93: av and cross_l */
+                    st__leg_l = CARRY_ASSIST_LEG_L_STANCE;
+                    t = 0u;
+                }
             }
             break;
         default: /* defensive: not a state of leg_l; enter stance */
@@ -817,25 +847,29 @@ void carry_assist_step(carry_assist_state *s, const carry_assist_params *p, cons
         }
         switch (st__leg_r) {
         case CARRY_ASSIST_LEG_R_STANCE:
-            if (t >= p->debounce_ms__ticks && !sig__av && gs_sig_unload_r(in, p, sig__fs2, sig__mean2_r)) {
-                /* -> swing, spec/carry_assist.yaml:103: not av and unload_r */
-                st__leg_r = CARRY_ASSIST_LEG_R_SWING;
-                t = 0u;
-            } else if (t >= p->debounce_ms__ticks && sig__av && gs_sig_peak_r(p, prev2_hv_r, prev_hv_r, sig__hv_r)) {
-                /* -> swing, spec/carry_assist.yaml:105: av and peak_r */
-                st__leg_r = CARRY_ASSIST_LEG_R_SWING;
-                t = 0u;
+            if (t >= p->debounce_ms__ticks) { /* every transition of stance waits as long */
+                if (!sig__av && gs_sig_unload_r(in, p, lp_mean2_r_3, sig__fs2)) {
+                    /* -> swing, spec/carry_assist.yaml:103: not av and unload_r */
+                    st__leg_r = CARRY_ASSIST_LEG_R_SWING;
+                    t = 0u;
+                } else if (sig__av && gs_sig_peak_r(p, prev2_hv_r, prev_hv_r, sig__hv_r)) {
+                    /* -> swing, spec/carry_assist.yaml:105: av and peak_r */
+                    st__leg_r = CARRY_ASSIST_LEG_R_SWING;
+                    t = 0u;
+                }
             }
             break;
         case CARRY_ASSIST_LEG_R_SWING:
-            if (t >= p->debounce_ms__ticks && !sig__av && gs_sig_load_r(in, sig__f_on_r, sig__fs2)) {
-                /* -> stance, spec/carry_assist.yaml:102: not av and load_r */
-                st__leg_r = CARRY_ASSIST_LEG_R_STANCE;
-                t = 0u;
-            } else if (t >= p->debounce_ms__ticks && sig__av && gs_sig_cross_r(p, prev_hv_l, sig__hv_l)) {
-                /* -> stance, spec/carry_assist.yaml:104: av and cross_r */
-                st__leg_r = CARRY_ASSIST_LEG_R_STANCE;
-                t = 0u;
+            if (t >= p->debounce_ms__ticks) { /* every transition of swing waits as long */
+                if (!sig__av && gs_sig_load_r(in, p, lp_mean2_r_3, sig__fs2)) {
+                    /* -> stance, spec/carry_assist.yaml:102: not av and load_r */
+                    st__leg_r = CARRY_ASSIST_LEG_R_STANCE;
+                    t = 0u;
+                } else if (sig__av && gs_sig_cross_r(p, prev_hv_l, sig__hv_l)) {
+                    /* -> stance, spec/carry_assist.yaml:104: av and cross_r */
+                    st__leg_r = CARRY_ASSIST_LEG_R_STANCE;
+                    t = 0u;
+                }
             }
             break;
         default: /* defensive: not a state of leg_r; enter stance */
