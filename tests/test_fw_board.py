@@ -1,15 +1,17 @@
 """The Cortex-M4F firmware (hw_runtime/cortex_m4f: fw_main.c over the portable core, the
 mps2-an386 emulation board) under qemu-system-arm: a walk's CAN frames in, the bus log out.
 
-The firmware is built here from the spec's runtime-generated C and the runtime sources with
-arm-none-eabi-gcc (the firmware flags, warnings as errors, -nostdlib -lgcc, the step timed through
--Wl,--wrap). Its frames come from gs_frames.in and go to gs_frames.out in QEMU's working folder;
-the log's commands must equal the Python model's (replay_log), and every CPU fault, and a tick
-that never ends (the watchdog), must leave the safe frames in the log and the fault's exit status.
+The firmware is built as `gaitspec firmware` builds it (backends.firmware_build: the spec's
+runtime-generated C and the target's runtime sources, the firmware flags with warnings as errors,
+-nostdlib -lgcc, the step timed through -Wl,--wrap), with a test build's defines added. Its frames
+come from gs_frames.in and go to gs_frames.out in QEMU's working folder; the log's commands must
+equal the Python model's (replay_log), and every CPU fault, and a tick that never ends (the
+watchdog), must leave the safe frames in the log and the fault's exit status.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import struct
 import subprocess
 from collections.abc import Sequence
@@ -21,70 +23,45 @@ import can
 import pytest
 
 from gaitspec import ir
-from gaitspec.backends.ccompile import run_compile_jobs
+from gaitspec.backends.firmware_build import TARGETS, compile_firmware, require, write_firmware
 from gaitspec.backends.runtime_build import runtime_generated
 from gaitspec.can import CanBinding, load_can_binding
 from gaitspec.sim.can.replay import replay_log
-from gaitspec.sim.native.m4f import C_FLAGS, require
 
 from .conftest import ROOT
 from .runtime_peer import FAULT, walk
 
-RUNTIME = ROOT / "hw_runtime"
-FW = RUNTIME / "cortex_m4f"
+FW = ROOT / "hw_runtime" / "cortex_m4f"
 BINDINGS = ROOT / "spec" / "bindings"
 RECORD = struct.Struct("<IBBH8s")
 EXTENDED = 0x80000000
-# Compiled once for every variant; the board, the main loop and the fault handlers take the
-# variant's defines (timer mode, a provoked fault).
-SHARED = ("core/gs_core.c", "cortex_m4f/semihosting.c", "cortex_m4f/startup.c", "cortex_m4f/can_semihost.c",
-          "cortex_m4f/fw_libc.c")
-VARIANT = ("cortex_m4f/fw_main.c", "cortex_m4f/fw_fault.c", "cortex_m4f/board_mps2.c")
-FLAGS = (*C_FLAGS, "-O2", "-ffunction-sections", "-fdata-sections", "-DGS_CAN_SEMIHOST")
+MPS2 = TARGETS["mps2-an386"]
 FAULTS = {2: "NMI", 3: "HardFault", 4: "MemManage", 5: "BusFault", 6: "UsageFault"}
 PROVOKE_TICK = 5  # fw_main.c's default GS_FW_PROVOKE_TICK
 
 
 @dataclass(frozen=True)
 class Firmware:
-    """One spec and binding's generated C and shared objects; `variant` links an ELF."""
+    """One spec and binding's generated C; `variant` builds an ELF with extra defines."""
 
     spec: ir.Spec
     binding: CanBinding
+    generated: dict[str, str]
     root: Path
-
-    def cc(self, defines: Sequence[str]) -> list[str]:
-        return ["arm-none-eabi-gcc", *FLAGS, *defines, f"-I{self.root / 'generated'}", f"-I{RUNTIME}",
-                f"-I{RUNTIME / 'core'}", f"-I{FW}"]
 
     def variant(self, name: str, *defines: str) -> Path:
         out = self.root / name
-        out.mkdir()
-        jobs = [[*self.cc(defines), "-c", str(RUNTIME / src), "-o", str(out / Path(src).with_suffix(".o").name)]
-                for src in VARIANT]
-        run_compile_jobs(jobs)
-        objects = sorted((self.root / "shared").glob("*.o")) + sorted(out.glob("*.o"))
-        elf = out / "fw.elf"
-        res = subprocess.run([*self.cc(defines), "-nostartfiles", "-nostdlib", "-Wl,--gc-sections",
-                              f"-Wl,--wrap={self.spec.name}_step", "-T", str(FW / "mps2_an386.ld"),
-                              *map(str, objects), "-lgcc", "-o", str(elf)], capture_output=True, text=True)
-        assert res.returncode == 0, res.stderr
+        target = dataclasses.replace(MPS2, defines=(*MPS2.defines, *defines))
+        write_firmware(self.generated, target, out)
+        elf, _, _ = compile_firmware(self.spec.name, target, out)
         return elf
 
 
 def build(spec: ir.Spec, binding_file: str, root: Path) -> Firmware:
     require("arm-none-eabi-gcc", "qemu-system-arm")
     binding = load_can_binding(spec, BINDINGS / binding_file)
-    gen = root / "generated"
-    gen.mkdir(parents=True)
-    for name, text in runtime_generated(spec, binding, "spec/carry_assist.yaml", f"spec/bindings/{binding_file}").items():
-        (gen / name).write_text(text, encoding="utf-8")
-    shared = root / "shared"
-    shared.mkdir()
-    fw = Firmware(spec, binding, root)
-    sources = [*sorted(gen.glob("*.c")), *(RUNTIME / s for s in SHARED)]
-    run_compile_jobs([[*fw.cc(()), "-c", str(s), "-o", str(shared / f"{s.stem}.o")] for s in sources])
-    return fw
+    generated = runtime_generated(spec, binding, "spec/carry_assist.yaml", f"spec/bindings/{binding_file}")
+    return Firmware(spec, binding, generated, root)
 
 
 @pytest.fixture(scope="module")
