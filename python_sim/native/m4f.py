@@ -23,7 +23,7 @@ import numpy as np
 
 from gaitspec import ir
 from gaitspec.backends.c_model import write_c
-from gaitspec.backends.firmware_build import C_FLAGS, TARGET_FLAGS
+from gaitspec.backends.firmware_build import C_FLAGS, TARGET_FLAGS, size_of, symbol_sizes
 from gaitspec.backends.firmware_build import ToolMissing as ToolMissing  # re-exported: callers catch m4f.ToolMissing
 from gaitspec.backends.firmware_build import require as require
 from gaitspec.sim.native.cbridge import first_difference, run_c
@@ -235,15 +235,12 @@ def libm_symbols() -> set[str]:
 
 def text_size(obj: str | Path) -> int:
     """Code and read-only data bytes of an object (the `text` column of arm-none-eabi-size)."""
-    require("arm-none-eabi-size")
-    return int(_run(["arm-none-eabi-size", str(obj)], "size").splitlines()[1].split()[0])
+    return size_of(Path(obj)).text
 
 
 def symbol_size(obj: str | Path, name: str) -> int:
     """Size in bytes of one symbol of an object (arm-none-eabi-nm -S)."""
-    require("arm-none-eabi-nm")
-    for line in _run(["arm-none-eabi-nm", "-S", "--defined-only", str(obj)], "nm").splitlines():
-        parts = line.split()
-        if len(parts) == 4 and parts[3] == name:
-            return int(parts[1], 16)
-    raise ValueError(f"{name} is not defined in {obj}")
+    sizes = symbol_sizes(Path(obj))
+    if name not in sizes:
+        raise ValueError(f"{name} is not defined in {obj}")
+    return sizes[name]
