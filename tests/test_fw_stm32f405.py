@@ -10,6 +10,7 @@ test_fw_board runs on mps2-an386 has no counterpart here."""
 
 from __future__ import annotations
 
+import dataclasses
 import struct
 import subprocess
 from pathlib import Path
@@ -17,13 +18,11 @@ from pathlib import Path
 import pytest
 
 from gaitspec import ir
-from gaitspec.backends.ccompile import run_compile_jobs
+from gaitspec.backends.firmware_build import TARGETS, compile_firmware, write_firmware
 
 from .test_fw_board import (
     FAULTS,
-    FW,
     PROVOKE_TICK,
-    RUNTIME,
     Firmware,
     Run,
     assert_safe_tail,
@@ -32,26 +31,19 @@ from .test_fw_board import (
     walk_records,
 )
 
-STM32 = FW / "stm32f405"
-VARIANT = ("cortex_m4f/fw_main.c", "cortex_m4f/fw_fault.c", "cortex_m4f/stm32f405/board_stm32f405.c",
-           "cortex_m4f/stm32f405/vectors_stm32f405.c", "cortex_m4f/stm32f405/bxcan.c")
+STM32 = TARGETS["netduinoplus2"]
 FLASH, N_VECTORS = 0x08000000, 16 + 82
 CAN1_IRQ = {19: "CAN1_TX_IRQHandler", 20: "CAN1_RX0_IRQHandler", 21: "CAN1_RX1_IRQHandler", 22: "CAN1_SCE_IRQHandler"}
 
 
-def link(fw: Firmware, name: str, *defines: str) -> Path:
-    """The STM32F405 firmware: fw's shared objects plus the main loop, fault handlers and board."""
+def link(fw: Firmware, name: str, *defines: str, semihost: bool = True) -> Path:
+    """The netduinoplus2 target of `gaitspec firmware` with extra defines; without `semihost`
+    the hardware build (bxCAN, PLL, IWDG) instead of frames from semihosted files."""
+    base = STM32.defines if semihost else tuple(d for d in STM32.defines if d != "-DGS_CAN_SEMIHOST")
+    target = dataclasses.replace(STM32, defines=(*base, *defines))
     out = fw.root / name
-    out.mkdir()
-    cc = [*fw.cc(defines), f"-I{STM32}"]
-    run_compile_jobs([[*cc, "-c", str(RUNTIME / src), "-o", str(out / Path(src).with_suffix(".o").name)]
-                      for src in VARIANT])
-    objects = sorted((fw.root / "shared").glob("*.o")) + sorted(out.glob("*.o"))
-    elf = out / "fw.elf"
-    res = subprocess.run([*cc, "-nostartfiles", "-nostdlib", "-Wl,--gc-sections", f"-Wl,--wrap={fw.spec.name}_step",
-                          "-T", str(STM32 / "stm32f405.ld"), *map(str, objects), "-lgcc", "-o", str(elf)],
-                         capture_output=True, text=True)
-    assert res.returncode == 0, res.stderr
+    write_firmware(fw.generated, target, out)
+    elf, _, _ = compile_firmware(fw.spec.name, target, out)
     return elf
 
 
@@ -88,7 +80,7 @@ def own(tmp_path_factory: pytest.TempPathFactory, default_spec: ir.Spec) -> Firm
 
 @pytest.fixture(scope="module")
 def own_elf(own: Firmware) -> Path:
-    return link(own, "sync", "-DGS_CAN_SEMIHOST", "-DGS_SEMIHOST")
+    return link(own, "sync")
 
 
 def test_vector_table_has_the_16_core_and_82_stm32f405_entries(own_elf: Path) -> None:
@@ -127,7 +119,7 @@ def test_sync_walk_commands_equal_the_model_and_end_safe(own: Firmware, own_elf:
 def test_a_fault_sends_the_safe_frames_and_exits_64_plus_its_number(own: Firmware, tmp_path: Path, code: int) -> None:
     from gaitspec.sim.can.replay import replay_log
 
-    elf = link(own, f"provoke{code}", "-DGS_CAN_SEMIHOST", "-DGS_SEMIHOST", f"-DGS_FW_PROVOKE={code}")
+    elf = link(own, f"provoke{code}", f"-DGS_FW_PROVOKE={code}")
     r = run(elf, tmp_path, walk_records(own.binding, 20))
     assert r.status == 64 + code, r.stdout
     assert f"gs-fw-fault: {FAULTS[code]} {code} " in r.stdout
@@ -140,8 +132,7 @@ def test_a_fault_sends_the_safe_frames_and_exits_64_plus_its_number(own: Firmwar
 
 
 def test_hardware_build_links_with_bxcan_and_fits_the_part(own: Firmware) -> None:
-    # -U: the shared objects' flags define GS_CAN_SEMIHOST; the board's must not
-    elf = link(own, "hardware", "-UGS_CAN_SEMIHOST", "-DGS_STM32_HSE_HZ=8000000", "-DGS_BOARD_RX_IDS=0x080,0x101")
+    elf = link(own, "hardware", "-DGS_STM32_HSE_HZ=8000000", "-DGS_BOARD_RX_IDS=0x080,0x101", semihost=False)
     names = set(symbols(elf).values())
     # the bxCAN driver is what the board calls on hardware, not the frame files (startup.c's
     # own fallback handler still links sh_exit, for exceptions the firmware never enables)
@@ -156,7 +147,7 @@ def test_under_qemu_the_bxcan_build_finds_no_controller_and_says_so(own: Firmwar
     # The hardware CAN path on the emulated core: QEMU's netduinoplus2 has no bxCAN (its registers
     # read 0), so INRQ is never acknowledged; the driver's poll budget must end the wait and the
     # board report it, then run on off the bus (no watchdog in QEMU ends that: the run is stopped).
-    elf = link(own, "bxcan_in_qemu", "-UGS_CAN_SEMIHOST", "-DGS_SEMIHOST")
+    elf = link(own, "bxcan_in_qemu", "-DGS_SEMIHOST", semihost=False)
     cmd = qemu_cmd(elf)
     try:
         res = subprocess.run(cmd, cwd=tmp_path, stdin=subprocess.DEVNULL, capture_output=True, timeout=3)
