@@ -187,6 +187,15 @@ def run(ticks: int | None = None, cases: Sequence[Case] | None = None, builds: S
             return list(pool.map(measure, [(b, n) for b in builds for n in range(len(cases))]))
 
 
+# Why a target is missed, as measured per source line (callgrind, gcc -O2) when these were written.
+FOOT_WHY = ("of 330 a tick (gcc -O2), 96 advance the 6 low-pass filters and 4 prev() slots, which the semantics "
+            "advance every tick whatever the framework, 67 check the 20 inputs' freshness and range, 90 ramp and "
+            "saturate the 4 outputs, 57 step the legs: 250 would need one of the first three dropped")
+RATIO_WHY = {"actuators_velocity": "the 11 a tick over (gcc -O2) are in the leg machines (38 against 30: the "
+             "defensive default of each state switch, the framework tested in each guard) and in two more saved "
+             "registers (6 against 3)"}
+
+
 def _foot_target(row: Row) -> bool:
     return row.case.framework.name == "foot_sensors" and not row.case.ramps and not row.case.fault
 
@@ -210,11 +219,14 @@ def figures(quick: bool) -> list[Figure]:
         target, met = ("", None)
         if _foot_target(r):
             target, met = f"<= {FOOT_TARGET:g}", at_most(r.generated, FOOT_TARGET)
+        why = f"; {FOOT_WHY}" if met is False else ""
         out.append(Figure(f"{key}.instr_per_tick", f"step instructions/tick, {what}", r.generated, "instr", target, met,
-                          f"hand-written {r.handwritten:.1f}, {r.ticks} ticks{fault_note}"))
+                          f"hand-written {r.handwritten:.1f}, {r.ticks} ticks{fault_note}{why}"))
         same = "same outputs" if r.same else "OUTPUTS DIFFER: the ratio means nothing"
+        ok = bool(r.same and r.ratio <= TARGET)
+        why = f"; {RATIO_WHY[r.case.framework.name]}" if not ok and r.case.framework.name in RATIO_WHY else ""
         out.append(Figure(f"{key}.ratio", f"generated / hand-written, {what}", r.ratio, "x", f"<= {TARGET:.2f}x",
-                          bool(r.same and r.ratio <= TARGET), same))
+                          ok, same + why))
     if quick:  # every key of the full run: those not measured say so
         done = {(r.compiler, r.opt, r.case) for r in rows}
         why = "skipped in --quick (gcc -O2 without ramps only)"

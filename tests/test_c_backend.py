@@ -243,6 +243,7 @@ def test_generated_step_gives_the_hand_written_outputs() -> None:
     rows = step_cost.run(ticks=1500, builds=[("gcc", "-O2")])
     for r in rows:
         assert r.same, f"{r.case.label}: the hand-written and the generated step disagree"
+        assert r.ratio <= 1.2, r  # a guard against a generator regression; the bench's target is 1.0
         if r.case.fault:  # a faulted step from the first tick on
             assert r.faulted == r.ticks, r
 
