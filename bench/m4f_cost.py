@@ -27,7 +27,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import importlib
 import subprocess
 import sys
 import tempfile
@@ -36,8 +35,10 @@ from pathlib import Path
 from typing import Any
 
 from gaitspec import ir
+from gaitspec.backends import firmware_build as fw
 from gaitspec.backends.c import generate_c
 from gaitspec.backends.stack_usage import StackError, worst_stack
+from gaitspec.can.binding import load_can_binding
 from gaitspec.frontend import load_spec
 from gaitspec.sim.native import m4f
 from gaitspec.sim.native.cbridge import run_c
@@ -141,7 +142,7 @@ def _image_text(spec: ir.Spec, work: Path, opt: str, setter: int, step: bool) ->
     optionally one setter (1 double, 2 float) and the step."""
     m4f.require("arm-none-eabi-gcc", "arm-none-eabi-size")
     elf = work / f"img{opt}_{setter}{int(step)}.elf"
-    _sh(["arm-none-eabi-gcc", *m4f.C_FLAGS, opt, "-ffunction-sections", "-fdata-sections",
+    _sh(["arm-none-eabi-gcc", *fw.C_FLAGS, opt, "-ffunction-sections", "-fdata-sections",
          f"-DGS_BENCH_SETTER={setter}", f"-DGS_BENCH_STEP={int(step)}", "-I", str(work), "-nostdlib",
          "-nostartfiles", "-Wl,--gc-sections", "-e", "main", str(work / "bench_main.c"),
          str(work / f"{spec.name}.c"), "-lgcc", "-o", str(elf)])
@@ -157,7 +158,7 @@ def _write(spec: ir.Spec, work: Path) -> None:
 
 def _step_object(spec: ir.Spec, work: Path, opt: str) -> Path:
     obj = work / f"step{opt}.o"
-    subprocess.run(["arm-none-eabi-gcc", *m4f.C_FLAGS, opt, "-ffunction-sections", "-fcallgraph-info=su", "-c",
+    subprocess.run(["arm-none-eabi-gcc", *fw.C_FLAGS, opt, "-ffunction-sections", "-fcallgraph-info=su", "-c",
                     f"{spec.name}.c", "-o", obj.name], check=True, capture_output=True, text=True, cwd=work)
     return obj
 
@@ -180,7 +181,7 @@ def _struct_sizes(spec: ir.Spec, work: Path) -> tuple[int, int]:
     src.write_text(f'#include "{spec.name}.h"\nunsigned char gs_sizeof_state[sizeof({spec.name}_state)];\n'
                    f"unsigned char gs_sizeof_params[sizeof({spec.name}_params)];\n", encoding="utf-8")
     obj = work / "sizes.o"
-    _sh(["arm-none-eabi-gcc", *m4f.C_FLAGS, "-c", str(src), "-I", str(work), "-o", str(obj)])
+    _sh(["arm-none-eabi-gcc", *fw.C_FLAGS, "-c", str(src), "-I", str(work), "-o", str(obj)])
     return m4f.symbol_size(obj, "gs_sizeof_state"), m4f.symbol_size(obj, "gs_sizeof_params")
 
 
@@ -229,26 +230,20 @@ def size_figures(spec: ir.Spec, work: Path) -> list[Figure]:
 def tick_figures(spec: ir.Spec, work: Path) -> list[Figure]:
     """The firmware's worst-case tick stack, and what the soft-double helpers still cost in it."""
     key, label = "m4f.firmware.tick_stack_bytes", "M4F firmware worst-case tick stack (gs_core_tick)"
-    try:
-        fb: Any = importlib.import_module("gaitspec.backends.firmware_build")
-        binding_mod: Any = importlib.import_module("gaitspec.can.binding")
-    except ImportError as e:
-        return [not_measured(key, label, "B", f"the firmware build is not in this checkout ({e})",
-                             f"<= {TICK_STACK_TARGET} B")]
-    binding = binding_mod.load_can_binding(spec, ROOT / "spec" / "bindings" / "can_carry_assist.yaml")
-    target = fb.TARGETS["mps2-an386"]
+    binding = load_can_binding(spec, ROOT / "spec" / "bindings" / "can_carry_assist.yaml")
+    target = fw.TARGETS["mps2-an386"]
     figs: list[Figure] = []
     texts: dict[bool, int] = {}
     helpers: dict[bool, int] = {}
     for floats in (False, True):
         defines = tuple(d for d in target.defines if d != "-DGS_PARAM_FLOAT32")
-        fb.TARGETS["mps2-an386"] = dataclasses.replace(target, defines=(*defines, *(("-DGS_PARAM_FLOAT32",) if floats
+        fw.TARGETS["mps2-an386"] = dataclasses.replace(target, defines=(*defines, *(("-DGS_PARAM_FLOAT32",) if floats
                                                                                   else ())))
         try:
-            built = fb.build_firmware(spec, binding, "carry_assist.yaml", "can_carry_assist.yaml", "mps2-an386",
+            built = fw.build_firmware(spec, binding, "carry_assist.yaml", "can_carry_assist.yaml", "mps2-an386",
                                       work / f"fw{int(floats)}")
         finally:
-            fb.TARGETS["mps2-an386"] = target
+            fw.TARGETS["mps2-an386"] = target
         texts[floats] = built.image.text
         helpers[floats] = _soft_double_bytes(built.elf)
         if floats:
