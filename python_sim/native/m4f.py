@@ -23,9 +23,11 @@ import numpy as np
 
 from gaitspec import ir
 from gaitspec.backends.c_model import write_c
-from gaitspec.backends.firmware_build import C_FLAGS, TARGET_FLAGS, size_of, symbol_sizes
+from gaitspec.backends.firmware_build import C_FLAGS as C_FLAGS  # re-exported: the bench builds with them
+from gaitspec.backends.firmware_build import TARGET_FLAGS as TARGET_FLAGS
 from gaitspec.backends.firmware_build import ToolMissing as ToolMissing  # re-exported: callers catch m4f.ToolMissing
 from gaitspec.backends.firmware_build import require as require
+from gaitspec.backends.firmware_build import size_of, symbol_sizes
 from gaitspec.sim.native.cbridge import first_difference, run_c
 from gaitspec.sim.native.m4f_header import trace_header
 from gaitspec.sim.traces.trace import RunResult, Trace
