@@ -298,6 +298,10 @@ def figures(quick: bool) -> list[Figure]:
         if quick:
             figs.append(not_measured("m4f.firmware.tick_stack_bytes", "M4F firmware worst-case tick stack (gs_core_tick)",
                                      "B", "--quick: the firmware is not built", f"<= {TICK_STACK_TARGET} B"))
+            figs += [not_measured("m4f.firmware.text_bytes", "M4F firmware image .text, float parameter path", "B",
+                                  "--quick: the firmware is not built"),
+                     not_measured("m4f.firmware.soft_double_bytes", "M4F firmware: libgcc soft-double code still linked",
+                                  "B", "--quick: the firmware is not built")]
         else:
             figs += tick_figures(spec, work / "firmware")
     return figs
