@@ -90,7 +90,7 @@ _COMMON = ("core/gs_core.c", "cortex_m4f/startup.c", "cortex_m4f/semihosting.c",
 TARGETS: dict[str, Target] = {
     "mps2-an386": Target(
         "mps2-an386", "mps2-an386", "cortex_m4f/mps2_an386.ld", (*_COMMON, "cortex_m4f/board_mps2.c"),
-        ("core", "cortex_m4f"), ("-DGS_CAN_SEMIHOST",),
+        ("core", "cortex_m4f"), ("-DGS_CAN_SEMIHOST", "-DGS_PARAM_FLOAT32"),
         # The FPGA image has 4 MB for code and 4 MB of RAM; the budgets are the STM32F405's, the
         # controller the firmware is meant for, so that a build that would not fit it fails here too.
         {"flash": 1024 * 1024, "ram": 112 * 1024, "stack": 1024},
@@ -99,7 +99,7 @@ TARGETS: dict[str, Target] = {
         "netduinoplus2", "netduinoplus2", "cortex_m4f/stm32f405/stm32f405.ld",
         (*_COMMON, "cortex_m4f/stm32f405/vectors_stm32f405.c", "cortex_m4f/stm32f405/board_stm32f405.c",
          "cortex_m4f/stm32f405/bxcan.c"),
-        ("core", "cortex_m4f", "cortex_m4f/stm32f405"), ("-DGS_CAN_SEMIHOST",),
+        ("core", "cortex_m4f", "cortex_m4f/stm32f405"), ("-DGS_CAN_SEMIHOST", "-DGS_PARAM_FLOAT32"),
         # 1 MB of flash; of the 128 kB of SRAM the linker script keeps the top 16 kB for the stack.
         {"flash": 1024 * 1024, "ram": 112 * 1024, "stack": 1024},
         "STM32F405: 1 MB flash, 128 kB SRAM (the 64 kB CCM is not mapped by QEMU, unused)", 1000.0 / 168.0),
