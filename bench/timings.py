@@ -176,7 +176,8 @@ def figures(quick: bool) -> list[Figure]:
         return figs
     results = rep["results"]
     proved = sum(1 for r in results if r["verdict"] == "proved")
-    others = ", ".join(sorted({r["verdict"] for r in results} - {"proved"}))
+    verdicts = sorted({r["verdict"] for r in results} - {"proved"})
+    others = "; ".join(f"{v}: " + ", ".join(r["name"] for r in results if r["verdict"] == v) for v in verdicts)
     figs += [Figure("timings.verify_s", "`gaitspec verify` on the default spec", secs, "s",
                     note=f"status {rep['status']}, {len(results)} properties; the verifier's own clock: {rep['seconds']} s"),
              Figure("timings.verify.proved", "  properties proved", float(proved), "properties",
