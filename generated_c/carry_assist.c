@@ -109,8 +109,10 @@ static inline float gs_shape(uint8_t shape, float x)
 }
 
 /* One tick of a ramped output (docs/semantics.md): a new target starts from the current value and
- * takes `on` ticks upward, `off` downward; returns the ramped value. */
-static inline float gs_ramp(carry_assist_ramp *r, float v, bool first, uint8_t shape, uint32_t on, uint32_t off)
+ * takes `on` ticks upward, `off` downward; returns the ramped value. The shape and lengths are
+ * passed by address: read only when used, they cost a step at rest nothing. */
+static inline float gs_ramp(carry_assist_ramp *r, float v, bool first, const uint8_t *shape, const uint32_t *on,
+                           const uint32_t *off)
 {
     if (first) {
         r->y = v;
@@ -120,7 +122,7 @@ static inline float gs_ramp(carry_assist_ramp *r, float v, bool first, uint8_t s
         r->start = r->y;
         r->target = v;
         r->k = 0u;
-        r->n = (shape == GS_SHAPE_NONE) ? 0u : (v > r->start ? on : off);
+        r->n = (*shape == GS_SHAPE_NONE) ? 0u : (v > r->start ? *on : *off);
     }
     if (r->k < r->n) {
         r->k++;
@@ -128,7 +130,7 @@ static inline float gs_ramp(carry_assist_ramp *r, float v, bool first, uint8_t s
     if (r->k >= r->n) {
         r->y = v;
     } else {
-        r->y = r->start + (v - r->start) * gs_shape(shape, (float)r->k / (float)r->n);
+        r->y = r->start + (v - r->start) * gs_shape(*shape, (float)r->k / (float)r->n);
     }
     return r->y;
 }
@@ -809,10 +811,12 @@ void carry_assist_step(carry_assist_state *s, const carry_assist_params *p, cons
                 if (!sig__av && gs_sig_unload_l(in, p, lp_mean2_l_1, sig__fs2)) {
                     /* -> swing, spec/carry_assist.yaml:92: not av and unload_l */
                     st__leg_l = CARRY_ASSIST_LEG_L_SWING;
+                    s->leg_l = st__leg_l;
                     t = 0u;
                 } else if (sig__av && gs_sig_peak_l(p, prev2_hv_l, prev_hv_l, sig__hv_l)) {
                     /* -> swing, spec/carry_assist.yaml:94: av and peak_l */
                     st__leg_l = CARRY_ASSIST_LEG_L_SWING;
+                    s->leg_l = st__leg_l;
                     t = 0u;
                 }
             }
@@ -822,20 +826,22 @@ void carry_assist_step(carry_assist_state *s, const carry_assist_params *p, cons
                 if (!sig__av && gs_sig_load_l(in, p, lp_mean2_l_1, sig__fs2)) {
                     /* -> stance, spec/carry_assist.yaml:91: not av and load_l */
                     st__leg_l = CARRY_ASSIST_LEG_L_STANCE;
+                    s->leg_l = st__leg_l;
                     t = 0u;
                 } else if (sig__av && gs_sig_cross_l(p, prev_hv_r, sig__hv_r)) {
                     /* -> stance, spec/carry_assist.yaml:93: av and cross_l */
                     st__leg_l = CARRY_ASSIST_LEG_L_STANCE;
+                    s->leg_l = st__leg_l;
                     t = 0u;
                 }
             }
             break;
         default: /* defensive: not a state of leg_l; enter stance */
             st__leg_l = CARRY_ASSIST_LEG_L_STANCE;
+            s->leg_l = st__leg_l;
             t = 0u;
             break;
         }
-        s->leg_l = st__leg_l;
         s->leg_l__ticks = t;
     }
     /* machine leg_r, spec/carry_assist.yaml:95 */
@@ -851,10 +857,12 @@ void carry_assist_step(carry_assist_state *s, const carry_assist_params *p, cons
                 if (!sig__av && gs_sig_unload_r(in, p, lp_mean2_r_3, sig__fs2)) {
                     /* -> swing, spec/carry_assist.yaml:103: not av and unload_r */
                     st__leg_r = CARRY_ASSIST_LEG_R_SWING;
+                    s->leg_r = st__leg_r;
                     t = 0u;
                 } else if (sig__av && gs_sig_peak_r(p, prev2_hv_r, prev_hv_r, sig__hv_r)) {
                     /* -> swing, spec/carry_assist.yaml:105: av and peak_r */
                     st__leg_r = CARRY_ASSIST_LEG_R_SWING;
+                    s->leg_r = st__leg_r;
                     t = 0u;
                 }
             }
@@ -864,20 +872,22 @@ void carry_assist_step(carry_assist_state *s, const carry_assist_params *p, cons
                 if (!sig__av && gs_sig_load_r(in, p, lp_mean2_r_3, sig__fs2)) {
                     /* -> stance, spec/carry_assist.yaml:102: not av and load_r */
                     st__leg_r = CARRY_ASSIST_LEG_R_STANCE;
+                    s->leg_r = st__leg_r;
                     t = 0u;
                 } else if (sig__av && gs_sig_cross_r(p, prev_hv_l, sig__hv_l)) {
                     /* -> stance, spec/carry_assist.yaml:104: av and cross_r */
                     st__leg_r = CARRY_ASSIST_LEG_R_STANCE;
+                    s->leg_r = st__leg_r;
                     t = 0u;
                 }
             }
             break;
         default: /* defensive: not a state of leg_r; enter stance */
             st__leg_r = CARRY_ASSIST_LEG_R_STANCE;
+            s->leg_r = st__leg_r;
             t = 0u;
             break;
         }
-        s->leg_r = st__leg_r;
         s->leg_r__ticks = t;
     }
     /* machine gait, spec/carry_assist.yaml:106 */
@@ -886,68 +896,82 @@ void carry_assist_step(carry_assist_state *s, const carry_assist_params *p, cons
     if (st__gait != CARRY_ASSIST_GAIT_FAULT && !gs_sig_sensors_ok(in, sig__av)) {
         /* -> fault, spec/carry_assist.yaml:117: not sensors_ok */
         st__gait = CARRY_ASSIST_GAIT_FAULT;
+        s->gait = st__gait;
     } else {
         switch (st__gait) {
         case CARRY_ASSIST_GAIT_DISABLED:
             if (in->enable && st__leg_l == CARRY_ASSIST_LEG_L_STANCE && st__leg_r == CARRY_ASSIST_LEG_R_STANCE) {
                 /* -> double_stance, spec/carry_assist.yaml:120: enable and leg_l.stance and leg_r.stance */
                 st__gait = CARRY_ASSIST_GAIT_DOUBLE_STANCE;
+                s->gait = st__gait;
             } else if (in->enable && st__leg_l == CARRY_ASSIST_LEG_L_STANCE && st__leg_r == CARRY_ASSIST_LEG_R_SWING) {
                 /* -> single_stance_l, spec/carry_assist.yaml:121: enable and leg_l.stance and leg_r.swing */
                 st__gait = CARRY_ASSIST_GAIT_SINGLE_STANCE_L;
+                s->gait = st__gait;
             } else if (in->enable && st__leg_r == CARRY_ASSIST_LEG_R_STANCE && st__leg_l == CARRY_ASSIST_LEG_L_SWING) {
                 /* -> single_stance_r, spec/carry_assist.yaml:122: enable and leg_r.stance and leg_l.swing */
                 st__gait = CARRY_ASSIST_GAIT_SINGLE_STANCE_R;
+                s->gait = st__gait;
             }
             break;
         case CARRY_ASSIST_GAIT_DOUBLE_STANCE:
             if (!in->enable) {
                 /* -> disabled, spec/carry_assist.yaml:119: not enable */
                 st__gait = CARRY_ASSIST_GAIT_DISABLED;
+                s->gait = st__gait;
             } else if (st__leg_l == CARRY_ASSIST_LEG_L_STANCE && st__leg_r == CARRY_ASSIST_LEG_R_SWING) {
                 /* -> single_stance_l, spec/carry_assist.yaml:121: enable and leg_l.stance and leg_r.swing */
                 st__gait = CARRY_ASSIST_GAIT_SINGLE_STANCE_L;
+                s->gait = st__gait;
             } else if (st__leg_r == CARRY_ASSIST_LEG_R_STANCE && st__leg_l == CARRY_ASSIST_LEG_L_SWING) {
                 /* -> single_stance_r, spec/carry_assist.yaml:122: enable and leg_r.stance and leg_l.swing */
                 st__gait = CARRY_ASSIST_GAIT_SINGLE_STANCE_R;
+                s->gait = st__gait;
             }
             break;
         case CARRY_ASSIST_GAIT_SINGLE_STANCE_L:
             if (!in->enable) {
                 /* -> disabled, spec/carry_assist.yaml:119: not enable */
                 st__gait = CARRY_ASSIST_GAIT_DISABLED;
+                s->gait = st__gait;
             } else if (st__leg_l == CARRY_ASSIST_LEG_L_STANCE && st__leg_r == CARRY_ASSIST_LEG_R_STANCE) {
                 /* -> double_stance, spec/carry_assist.yaml:120: enable and leg_l.stance and leg_r.stance */
                 st__gait = CARRY_ASSIST_GAIT_DOUBLE_STANCE;
+                s->gait = st__gait;
             } else if (st__leg_r == CARRY_ASSIST_LEG_R_STANCE && st__leg_l == CARRY_ASSIST_LEG_L_SWING) {
                 /* -> single_stance_r, spec/carry_assist.yaml:122: enable and leg_r.stance and leg_l.swing */
                 st__gait = CARRY_ASSIST_GAIT_SINGLE_STANCE_R;
+                s->gait = st__gait;
             }
             break;
         case CARRY_ASSIST_GAIT_SINGLE_STANCE_R:
             if (!in->enable) {
                 /* -> disabled, spec/carry_assist.yaml:119: not enable */
                 st__gait = CARRY_ASSIST_GAIT_DISABLED;
+                s->gait = st__gait;
             } else if (st__leg_l == CARRY_ASSIST_LEG_L_STANCE && st__leg_r == CARRY_ASSIST_LEG_R_STANCE) {
                 /* -> double_stance, spec/carry_assist.yaml:120: enable and leg_l.stance and leg_r.stance */
                 st__gait = CARRY_ASSIST_GAIT_DOUBLE_STANCE;
+                s->gait = st__gait;
             } else if (st__leg_l == CARRY_ASSIST_LEG_L_STANCE && st__leg_r == CARRY_ASSIST_LEG_R_SWING) {
                 /* -> single_stance_l, spec/carry_assist.yaml:121: enable and leg_l.stance and leg_r.swing */
                 st__gait = CARRY_ASSIST_GAIT_SINGLE_STANCE_L;
+                s->gait = st__gait;
             }
             break;
         case CARRY_ASSIST_GAIT_FAULT:
             if (!in->enable && gs_sig_sensors_ok(in, sig__av)) {
                 /* -> disabled, spec/carry_assist.yaml:118: sensors_ok and not enable */
                 st__gait = CARRY_ASSIST_GAIT_DISABLED;
+                s->gait = st__gait;
             }
             break;
         default: /* defensive: not a state of gait; enter fault */
             st__gait = CARRY_ASSIST_GAIT_FAULT;
+            s->gait = st__gait;
             break;
         }
     }
-    s->gait = st__gait;
     float so__gait__k_l;
     float so__gait__k_r;
     switch (st__gait) { /* state outputs of gait */
@@ -975,15 +999,15 @@ void carry_assist_step(carry_assist_state *s, const carry_assist_params *p, cons
     /* outputs, from the post-transition states */
     /* output k_l, spec/carry_assist.yaml:125 */
     /* ramped, spec/carry_assist.yaml:125: a new target starts from the current value */
-    const float v__k_l = gs_ramp(&s->ramp_k_l, so__gait__k_l, first, p->ramp, p->ramp_on_ms__ticks,
-              p->ramp_off_ms__ticks);
+    const float v__k_l = gs_ramp(&s->ramp_k_l, so__gait__k_l, first, &p->ramp, &p->ramp_on_ms__ticks,
+              &p->ramp_off_ms__ticks);
     /* not finite: the safe value; else saturated to [0, 1] */
     const float o__k_l = gs_is_finite(v__k_l) ? gs_clamp(v__k_l, 0.0f, 1.0f) : 0.0f;
     out->k_l = o__k_l;
     /* output k_r, spec/carry_assist.yaml:126 */
     /* ramped, spec/carry_assist.yaml:126: a new target starts from the current value */
-    const float v__k_r = gs_ramp(&s->ramp_k_r, so__gait__k_r, first, p->ramp, p->ramp_on_ms__ticks,
-              p->ramp_off_ms__ticks);
+    const float v__k_r = gs_ramp(&s->ramp_k_r, so__gait__k_r, first, &p->ramp, &p->ramp_on_ms__ticks,
+              &p->ramp_off_ms__ticks);
     /* not finite: the safe value; else saturated to [0, 1] */
     const float o__k_r = gs_is_finite(v__k_r) ? gs_clamp(v__k_r, 0.0f, 1.0f) : 0.0f;
     out->k_r = o__k_r;

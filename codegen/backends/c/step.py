@@ -277,31 +277,12 @@ class Step:
             if hoisted is not None and st.index in hoisted[1]:
                 trans = trans[1:]
                 known = dict(known_after)
-            opened = False
             waits = {self._wait(t) for t in trans}
             shared = waits.pop() if len(trans) >= 2 and len(waits) == 1 else None
             if shared is not None:
                 w(f"if (t >= {shared}) {{ /* every transition of {st.name} waits as long */")
                 out.ind += 1
-            for t in trans:
-                guard = _simplify(self.ex, t.guard, known)
-                if guard is False:
-                    continue  # an earlier guard of this state already decides it never holds
-                wait = None if shared is not None else self._wait(t)
-                parts = ([f"t >= {wait}"] if wait else []) + ([] if guard is True else [self.ex.at(guard, AND)])
-                if not parts:
-                    w("} else {" if opened else "{")
-                    self._take(out, m, t, clock)
-                    opened = True
-                    break
-                cond = " && ".join(parts) if len(parts) > 1 else (parts[0] if wait else self.ex(guard))  # type: ignore[arg-type]
-                w(f"{'} else if' if opened else 'if'} ({cond}) {{")
-                self._take(out, m, t, clock)
-                opened = True
-                if wait is None and not isinstance(guard, bool):
-                    _learn(self.ex, guard, False, known)
-            if opened:
-                w("}")
+            self._guards(out, m, trans, known, shared, clock)
             if shared is not None:
                 out.ind -= 1
                 w("}")
@@ -310,6 +291,7 @@ class Step:
         fb = self._fallback(m)
         w(f"default: /* defensive: not a state of {m.name}; enter {m.states[fb].name} */")
         w(f"    st__{m.name} = {names.state_const(m, fb)};")
+        w(f"    s->{m.name} = st__{m.name};")
         if clock:
             w("    t = 0u;")
         w("    break;")
@@ -317,12 +299,36 @@ class Step:
         if hoisted is not None:
             out.ind -= 1
             w("}")
-        w(f"s->{m.name} = st__{m.name};")
-        if clock:
+        if clock:  # the state is stored where it changes: a state kept needs no store
             w(f"s->{m.name}__ticks = t;")
             out.ind -= 1
             w("}")
         self._state_outs(out, m)
+
+    def _guards(self, out: Out, m: ir.Machine, trans: list[ir.Transition], known: dict[str, bool],
+                shared: str | None, clock: bool) -> None:
+        """One state's transitions as an if / else if chain, in priority order."""
+        w = out.w
+        opened = False
+        for t in trans:
+            guard = _simplify(self.ex, t.guard, known)
+            if guard is False:
+                continue  # an earlier guard of this state already decides it never holds
+            wait = None if shared is not None else self._wait(t)
+            parts = ([f"t >= {wait}"] if wait else []) + ([] if guard is True else [self.ex.at(guard, AND)])
+            if not parts:
+                w("} else {" if opened else "{")
+                self._take(out, m, t, clock)
+                opened = True
+                break
+            cond = " && ".join(parts) if len(parts) > 1 else (parts[0] if wait else self.ex(guard))  # type: ignore[arg-type]
+            w(f"{'} else if' if opened else 'if'} ({cond}) {{")
+            self._take(out, m, t, clock)
+            opened = True
+            if wait is None and not isinstance(guard, bool):
+                _learn(self.ex, guard, False, known)
+        if opened:
+            w("}")
 
     def _wait(self, t: ir.Transition) -> str | None:
         """The tick count a transition waits for, None when it need not wait."""
@@ -332,6 +338,7 @@ class Step:
     def _take(self, out: Out, m: ir.Machine, t: ir.Transition, clock: bool) -> None:
         out.w(f"    /* -> {m.states[t.dst].name}, {self.cite(t.loc)}: {comment(t.text)} */")
         out.w(f"    st__{m.name} = {self.names.state_const(m, t.dst)};")
+        out.w(f"    s->{m.name} = st__{m.name};")
         if clock:
             out.w("    t = 0u;")
 
@@ -381,8 +388,8 @@ class Step:
             r = o.ramp
             ramp = self.support.helper("ramp")
             w(f"/* ramped, {self.cite(r.loc)}: a new target starts from the current value */")
-            w(f"const {R} {v} = {ramp}(&s->{self.names.ramp_field(o)}, {self.ex(o.expr)}, first, {self._shape_arg(r)}, "
-              f"{self.duration(r.on)}, {self.duration(r.off)});")
+            args = ", ".join([_ref(self._shape_arg(r), "uint8_t")] + [_ref(self.duration(d), "uint32_t") for d in (r.on, r.off)])
+            w(f"const {R} {v} = {ramp}(&s->{self.names.ramp_field(o)}, {self.ex(o.expr)}, first, {args});")
         w(f"/* not finite: the safe value; else saturated to [{o.lo:g}, {o.hi:g}] */")
         w(f"const {R} o__{o.name} = {self._saturated(o, v)};")
         w(f"out->{o.name} = o__{o.name};")
@@ -513,6 +520,14 @@ def sink_signals(spec: ir.Spec, live: set[str], ex: CExpr, groups: list[OutputGr
             if count == reads.get(name) and f"sig__{name}" not in ex.inline:
                 sunk[name] = g
     return sunk
+
+
+def _ref(arg: str, ctype: str) -> str:
+    """A ramp argument by address: a parameter's own, else a compound literal's (the ramp reads it
+    only while it moves or takes a new target, so a step at rest loads none of them)."""
+    if arg.startswith("p->") and _PLAIN.match(arg):
+        return f"&{arg}"
+    return f"&({ctype}){{{arg}}}"
 
 
 # ---------------------------------------------------------------- what earlier guards decided

@@ -174,11 +174,13 @@ class Support:
     def _ramp_lines(self) -> list[str]:
         R, n = self.real, self.names.n
         none = "none" in self.shapes
-        length = "(shape == GS_SHAPE_NONE) ? 0u : (v > r->start ? on : off)" if none else "v > r->start ? on : off"
+        length = "(*shape == GS_SHAPE_NONE) ? 0u : (v > r->start ? *on : *off)" if none else "v > r->start ? *on : *off"
         return [
             "/* One tick of a ramped output (docs/semantics.md): a new target starts from the current value and",
-            " * takes `on` ticks upward, `off` downward; returns the ramped value. */",
-            f"static inline {R} gs_ramp({n}_ramp *r, {R} v, bool first, uint8_t shape, uint32_t on, uint32_t off)",
+            " * takes `on` ticks upward, `off` downward; returns the ramped value. The shape and lengths are",
+            " * passed by address: read only when used, they cost a step at rest nothing. */",
+            f"static inline {R} gs_ramp({n}_ramp *r, {R} v, bool first, const uint8_t *shape, const uint32_t *on,",
+            "                           const uint32_t *off)",
             "{",
             "    if (first) {",
             "        r->y = v;",
@@ -196,7 +198,7 @@ class Support:
             "    if (r->k >= r->n) {",
             "        r->y = v;",
             "    } else {",
-            f"        r->y = r->start + (v - r->start) * gs_shape(shape, ({R})r->k / ({R})r->n);",
+            f"        r->y = r->start + (v - r->start) * gs_shape(*shape, ({R})r->k / ({R})r->n);",
             "    }",
             "    return r->y;",
             "}",
