@@ -188,12 +188,13 @@ def run(ticks: int | None = None, cases: Sequence[Case] | None = None, builds: S
 
 
 # Why a target is missed, as measured per source line (callgrind, gcc -O2) when these were written.
-FOOT_WHY = ("of 330 a tick (gcc -O2), 96 advance the 6 low-pass filters and 4 prev() slots, which the semantics "
-            "advance every tick whatever the framework, 67 check the 20 inputs' freshness and range, 90 ramp and "
-            "saturate the 4 outputs, 57 step the legs: 250 would need one of the first three dropped")
-RATIO_WHY = {"actuators_velocity": "the 11 a tick over (gcc -O2) are in the leg machines (38 against 30: the "
-             "defensive default of each state switch, the framework tested in each guard) and in two more saved "
-             "registers (6 against 3)"}
+FOOT_WHY = ("of 323 a tick (gcc -O2), about 96 advance the 6 low-pass filters and 4 prev() slots, which the "
+            "semantics advance every tick whatever the framework, 67 check the 20 inputs' freshness and range, 90 "
+            "ramp and saturate the 4 outputs, 57 step the legs: 250 would need one of the first three dropped")
+RATIO_WHY = {"actuators_velocity": "the 5-6 a tick over (gcc -O2) are gcc's straight-line vectoriser packing the two "
+             "insole sums that feed the load averages into about 12 instructions where plain code takes 6 (the "
+             "hand-written step computes them later, after the hip filters, and escapes it), and the leg machines "
+             "(about 35.5 against 31); clang and gcc -Os are below 1.00x"}
 
 
 def _foot_target(row: Row) -> bool:
