@@ -30,6 +30,7 @@ import dataclasses
 import subprocess
 import sys
 import tempfile
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -274,8 +275,10 @@ def _soft_double_bytes(elf: Path) -> int:
 
 def icount_figures(spec: ir.Spec, work: Path, ticks: int | None) -> list[Figure]:
     figs: list[Figure] = []
-    for k, case in enumerate(CASES):
-        r = measure(spec, case, work / f"case{k}", ticks)
+    # Instruction counts do not depend on load: the cases build and run side by side.
+    with ThreadPoolExecutor(max_workers=len(CASES)) as pool:
+        runs = list(pool.map(lambda kc: measure(spec, kc[1], work / f"case{kc[0]}", ticks), enumerate(CASES)))
+    for case, r in zip(CASES, runs, strict=True):
         note = f"{r['ticks']} ticks; the trace loop {r['loop']:.1f}, an empty step {r['empty']:.1f}"
         if not r["same"]:
             note += "; THE RUN DID NOT HASH TO THE x86 RESULT"
@@ -293,8 +296,10 @@ def figures(quick: bool) -> list[Figure]:
         return [not_measured("m4f.error", "M4F figures", "", str(e))]
     with tempfile.TemporaryDirectory() as tmp:
         work = Path(tmp)
-        figs = icount_figures(spec, work / "icount", 300 if quick else None)
-        figs += size_figures(spec, work / "sizes")
+        with ThreadPoolExecutor(max_workers=2) as pool:  # subprocess-bound: builds, QEMU runs
+            counted = pool.submit(icount_figures, spec, work / "icount", 300 if quick else None)
+            sized = pool.submit(size_figures, spec, work / "sizes")
+            figs = counted.result() + sized.result()
         if quick:
             figs.append(not_measured("m4f.firmware.tick_stack_bytes", "M4F firmware worst-case tick stack (gs_core_tick)",
                                      "B", "--quick: the firmware is not built", f"<= {TICK_STACK_TARGET} B"))

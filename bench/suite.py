@@ -1,7 +1,8 @@
 """Every benchmark in one run: `gaitspec bench [--json] [--quick]` (and `python -m bench`).
 
-Each module's `figures(quick)` is measured in this process, one after the other, and the
-figures are printed as one table, or as JSON keyed by each figure's stable key
+Each module's `figures(quick)` is measured in this process. The modules that count instructions
+(callgrind, QEMU icount) do not depend on the machine's load, so they run side by side first; the
+timed ones run after them, one at a time, on an otherwise idle process. The figures are printed as one table, or as JSON keyed by each figure's stable key
 (docs/benchmarks.md). A module that fails gives one figure `<module>.error` with the reason,
 and the command exits with status 1; a target not met is a figure, not a failure.
 """
@@ -13,6 +14,7 @@ import importlib
 import sys
 import time
 from collections.abc import Callable, Sequence
+from concurrent.futures import ThreadPoolExecutor
 
 from .figures import Figure, dumps, format_table
 
@@ -26,6 +28,10 @@ MODULES = (
     ("runtime_latency", "the C runtime over socketcand on loopback, beside a python-can echo floor"),
 )
 
+# Instruction counts: the same on a loaded machine, so these run side by side (each mostly waits on
+# compilers, valgrind and QEMU in subprocesses).
+COUNTED = frozenset({"step_cost", "m4f_cost"})
+
 FigureSource = Callable[[bool], list[Figure]]
 
 
@@ -35,25 +41,35 @@ def _source(module: str) -> FigureSource:
     return fn
 
 
+def _measure(module: str, what: str, quick: bool, progress: Callable[[str], None] | None) -> list[Figure]:
+    if progress:
+        progress(f"bench: {module}: {what} ...")
+    t0 = time.perf_counter()
+    try:
+        got = _source(module)(quick)
+    except Exception as exc:  # one broken benchmark must not hide the others' figures
+        got = [Figure(f"{module}.error", f"{module}: failed", None, "", note=f"{type(exc).__name__}: {exc}")]
+        if progress:
+            progress(f"bench: {module}: failed: {type(exc).__name__}: {exc}")
+    if progress:
+        progress(f"bench: {module}: {len(got)} figures in {time.perf_counter() - t0:.1f} s")
+    return got
+
+
 def collect(quick: bool, only: Sequence[str] = (), progress: Callable[[str], None] | None = None) -> list[Figure]:
-    """The figures of every module (or of those named in `only`), in MODULES order."""
-    figures: list[Figure] = []
-    for module, what in MODULES:
-        if only and module not in only:
-            continue
-        if progress:
-            progress(f"bench: {module}: {what} ...")
-        t0 = time.perf_counter()
-        try:
-            got = _source(module)(quick)
-        except Exception as exc:  # one broken benchmark must not hide the others' figures
-            got = [Figure(f"{module}.error", f"{module}: failed", None, "", note=f"{type(exc).__name__}: {exc}")]
-            if progress:
-                progress(f"bench: {module}: failed: {type(exc).__name__}: {exc}")
-        figures.extend(got)
-        if progress:
-            progress(f"bench: {module}: {len(got)} figures in {time.perf_counter() - t0:.1f} s")
-    return figures
+    """The figures of every module (or of those named in `only`), in MODULES order: the counted
+    modules side by side, then the timed ones one at a time."""
+    chosen = [(m, what) for m, what in MODULES if not only or m in only]
+    counted = [(m, what) for m, what in chosen if m in COUNTED]
+    results: dict[str, list[Figure]] = {}
+    if counted:
+        with ThreadPoolExecutor(max_workers=len(counted)) as pool:
+            futures = {m: pool.submit(_measure, m, what, quick, progress) for m, what in counted}
+            results.update({m: f.result() for m, f in futures.items()})
+    for m, what in chosen:
+        if m not in COUNTED:
+            results[m] = _measure(m, what, quick, progress)
+    return [fig for m, _ in chosen for fig in results[m]]
 
 
 def render(figures: Sequence[Figure], as_json: bool, quick: bool, seconds: float) -> str:
