@@ -34,6 +34,9 @@
 #define CARRY_ASSIST_CAN_SYNC_ID 0x080u
 #define CARRY_ASSIST_CAN_PERIOD_US 10000u /* the spec's tick, 100 Hz */
 #define CARRY_ASSIST_CAN_BITRATE 1000000u
+/* The ids this controller receives (SYNC, sensors, parameter set), for a board's acceptance filters. */
+#define CARRY_ASSIST_CAN_RX_IDS 0x080u, 0x181u, 0x182u, 0x200u, 0x201u, 0x210u, 0x220u, 0x601u
+#define CARRY_ASSIST_CAN_N_RX_IDS 8u
 #define CARRY_ASSIST_CAN_N_DRIVES 2u
 #define CARRY_ASSIST_CAN_MAX_TX_FRAMES 4u /* a frames array this long always suffices */
 #define CARRY_ASSIST_CAN_STATUS_TICKS 1u /* status every this many ticks */

@@ -180,3 +180,32 @@ def test_ak_frames_match_the_hand_computed_layout() -> None:
     assert m.receive(0, reply, 0)[0] == RX[INPUT]
     assert m.inputs(0).hip_vel_r == float(np.float32((2088 * 100 / 4095 - 50) * 180 / math.pi))
     assert m.receive(0, ak_mit.pack_reply(r, 3, 0.0, 1.0), 0)[0] == RX[UNKNOWN_ID]
+
+
+@pytest.mark.parametrize("name", ["own", "ak", "mixed"])
+def test_rx_id_list_holds_every_id_the_glue_accepts_and_none_it_sends(name: str) -> None:
+    """<P>_RX_IDS is what a board's acceptance filters let through (the STM32F405's bxCAN banks):
+    an id the glue decodes that is missing from it would be a sensor the controller never sees."""
+    import re
+
+    from gaitspec.backends.c_can import generate_can_c
+
+    g = glue(name)
+    header = next(text for fname, text in generate_can_c(g.b, "spec.yaml", "binding.yaml").items()
+                  if fname.endswith("_can.h"))
+    listed = {int(x, 16) for x in re.search(r"#define \w+_CAN_RX_IDS (.*)", header).group(1).replace("u", "").split(",")}  # type: ignore[union-attr]
+    count = int(re.search(r"#define \w+_CAN_N_RX_IDS (\d+)u", header).group(1))  # type: ignore[union-attr]
+    assert count == len(listed)
+    lengths = {int(m.frame_id): int(m.length) for m in g.b.db.messages}
+    accepted = set()
+    for fid in range(0x800):
+        for first in range(0, 256, 1 if fid in lengths else 256):  # the page or motor byte of a known id
+            size = lengths.get(fid, 8)
+            data = (bytes([first]) + bytes(8))[:size]
+            code, _ = g.receive(fid, data, 0)
+            if code not in (RX[UNKNOWN_ID], RX["own"]):
+                accepted.add(fid)
+    assert accepted <= listed, f"accepted by the glue, filtered out by the board: {sorted(accepted - listed)}"
+    sent = {int(m.frame_id) for m in g.b.own_messages()}
+    assert not (listed & sent), "a board would receive its own commands"
+    assert g.b.sync_id in listed and int(g.b.param_set.message.frame_id) in listed

@@ -132,7 +132,7 @@ def test_a_fault_sends_the_safe_frames_and_exits_64_plus_its_number(own: Firmwar
 
 
 def test_hardware_build_links_with_bxcan_and_fits_the_part(own: Firmware) -> None:
-    elf = link(own, "hardware", "-DGS_STM32_HSE_HZ=8000000", "-DGS_BOARD_RX_IDS=0x080,0x101", semihost=False)
+    elf = link(own, "hardware", "-DGS_STM32_HSE_HZ=8000000", semihost=False)  # the binding's ids and bit rate
     names = set(symbols(elf).values())
     # the bxCAN driver is what the board calls on hardware, not the frame files (startup.c's
     # own fallback handler still links sh_exit, for exceptions the firmware never enables)

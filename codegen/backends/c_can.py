@@ -64,6 +64,16 @@ def _ticks(b: CanBinding, m: Any) -> int:
 # ------------------------------------------------------------------ header
 
 
+def _rx_id_list(b: CanBinding) -> list[int]:
+    """Every standard id the glue decodes as a frame for this controller, ascending."""
+    ids = {int(b.sync_id), int(b.param_set.message.frame_id)} | {int(m.frame_id) for m in b.input_messages()}
+    return sorted(ids)
+
+
+def _rx_ids(b: CanBinding) -> str:
+    return ", ".join(f"0x{i:03X}u" for i in _rx_id_list(b))
+
+
 def _header(b: CanBinding, cited_spec: str, cited_binding: str) -> str:
     n = _Names(b)
     P, p = n.P, n.p
@@ -105,6 +115,9 @@ def _header(b: CanBinding, cited_spec: str, cited_binding: str) -> str:
 #define {P}_SYNC_ID 0x{b.sync_id:03X}u
 #define {P}_PERIOD_US {round(1e6 / spec.rate_hz)}u /* the spec's tick, {spec.rate_hz:g} Hz */
 #define {P}_BITRATE {b.bitrate}u
+/* The ids this controller receives (SYNC, sensors, parameter set), for a board's acceptance filters. */
+#define {P}_RX_IDS {_rx_ids(b)}
+#define {P}_N_RX_IDS {len(_rx_id_list(b))}u
 #define {P}_N_DRIVES {len(b.drives)}u
 #define {P}_MAX_TX_FRAMES {len(b.drives) + 2}u /* a frames array this long always suffices */
 #define {P}_STATUS_TICKS {_ticks(b, b.status.message)}u /* status every this many ticks */

@@ -10,8 +10,10 @@
  *             interrupt: one read per 2^24 counts, 99.9 ms at 168 MHz, is enough, and the main
  *             loop reads it continuously); under -icount shift=0 one count is 1000/168
  *             instructions;
- *   CAN       hardware: bxcan.c on CAN1, PB8 RX / PB9 TX (AF9), GS_CAN_BITRATE (1 Mbit/s if not
- *             given), with a software queue in front of the three mailboxes;
+ *   CAN       hardware: bxcan.c on CAN1, PB8 RX / PB9 TX (AF9), at the binding's bit rate
+ *             (GS_BITRATE; -DGS_CAN_BITRATE overrides it), accepting the binding's receive ids
+ *             (GS_RX_IDS; -DGS_BOARD_RX_IDS overrides them), with a software queue in front of
+ *             the three mailboxes;
  *             -DGS_CAN_SEMIHOST: can_semihost.c (QEMU has no bxCAN model);
  *   watchdog  IWDG on the ~32 kHz LSI, GS_FW_WDOG_TICKS tick periods. QEMU's netduinoplus2
  *             does not model the IWDG: the writes go nowhere and nothing resets a hung run;
@@ -38,7 +40,7 @@
 #endif
 
 #ifndef GS_CAN_BITRATE
-#define GS_CAN_BITRATE 1000000u
+#define GS_CAN_BITRATE GS_BITRATE /* the binding's `bitrate` */
 #endif
 
 /* Watchdog timeout in tick periods (nominal LSI): the LSI may run from 17 to 47 kHz, so the
@@ -153,17 +155,14 @@ uint32_t gs_board_ticks_missed(void)
 /* ------------------------------------------------------------------ CAN */
 
 #ifndef GS_CAN_SEMIHOST
-#ifdef GS_BOARD_RX_IDS
-/* The binding's receive ids (BXCAN_ID_EXTENDED on 29-bit ones), e.g.
- * -DGS_BOARD_RX_IDS=0x080,0x101: only they pass the filter banks. */
+#ifndef GS_BOARD_RX_IDS
+#define GS_BOARD_RX_IDS GS_RX_IDS /* the ids the glue decodes: SYNC, sensors, parameter set */
+#endif
+/* Only these ids pass the filter banks (BXCAN_ID_EXTENDED on 29-bit ones); the glue would
+ * ignore any other id anyway, so the filters only spare the core the work. */
 static const uint32_t rx_ids[] = {GS_BOARD_RX_IDS};
 #define RX_IDS rx_ids
 #define N_RX_IDS (sizeof rx_ids / sizeof rx_ids[0])
-#else
-/* No list: everything passes and the glue ignores ids it does not know (counted). */
-#define RX_IDS ((const uint32_t *)0)
-#define N_RX_IDS 0u
-#endif
 
 /* CAN1 clocked, reset, and on PB8 (RX) / PB9 (TX), alternate function 9 (datasheet table 9). */
 static void can1_pins_and_clock(void)
@@ -193,8 +192,10 @@ static void can1_init(uint32_t apb1_hz)
         return;
     }
     cfg.btr = bxcan_btr(&t);
-    cfg.rx_ids = RX_IDS;
-    cfg.n_rx_ids = N_RX_IDS;
+    /* One id a bank: more ids than CAN1's 14 banks after reset and every id passes instead (the
+     * glue ignores the others, counted), rather than a bus the board refuses to join. */
+    cfg.rx_ids = N_RX_IDS <= 14u ? RX_IDS : (const uint32_t *)0;
+    cfg.n_rx_ids = N_RX_IDS <= 14u ? N_RX_IDS : 0u;
     cfg.timeout_polls = CAN_POLLS;
     bxcan_txq_init(&g_board.txq);
     g_board.can_status = bxcan_init(&g_board.can, STM32_CAN1, &cfg);
