@@ -8,6 +8,8 @@ order and association as the C backend.
 
 from __future__ import annotations
 
+import math
+
 from .. import GENERATOR_FORMAT, ir
 from ..ir import Ty
 from ..semantics import (
@@ -19,6 +21,7 @@ from ..semantics import (
     lowpass_alpha,
     ms_to_ticks,
     real_repr,
+    round_real,
     shape_members,
     signal_stateful,
     timed,
@@ -326,7 +329,10 @@ class _Emitter:
                 w(f"ok_{i.name} = {age} and {self.const(i.lo or 0.0)} <= in_{i.name} <= {self.const(i.hi or 0.0)}")
             else:
                 w(f'in_{i.name} = np.asarray(inp["{i.name}"], dtype=R)  # {self.cite(i.loc)}')
-                w(f"ok_{i.name} = {age} and bool(np.all((in_{i.name} >= {self.const(i.lo or 0.0)}) & (in_{i.name} <= {self.const(i.hi or 0.0)})))")
+                # On Python floats (exact for the array's values and the rounded bounds; NaN fails
+                # both tests): a few times cheaper than numpy on a handful of elements.
+                lo, hi = (_float_literal(round_real(b or 0.0, self.spec.real)) for b in (i.lo, i.hi))
+                w(f"ok_{i.name} = {age} and all({lo} <= x <= {hi} for x in in_{i.name}.tolist())")
         plan = signal_stateful(spec)
         w("# signals, in declared order")
         for sig in spec.signals:
@@ -514,3 +520,8 @@ def generate_python(spec: ir.Spec, rel_file: str) -> str:
     check_python_names(spec)
     em = _Emitter(spec, rel_file)
     return em.module()
+
+
+def _float_literal(v: float) -> str:
+    """A Python float literal, also for the infinities (repr gives the bare name `inf`)."""
+    return repr(v) if math.isfinite(v) else f'float("{v!r}")'

@@ -69,7 +69,6 @@ C_15 = R(15.0)
 C_2 = R(2.0)
 C_2_7557319EM06 = R(2.7557319e-06)
 C_3 = R(3.0)
-C_3000 = R(3000.0)
 C_3_1415927 = R(3.1415927)
 C_40 = R(40.0)
 C_6 = R(6.0)
@@ -208,9 +207,9 @@ def step(s: State, p: Params, inp: Mapping[str, Any]) -> dict[str, Any]:
     first = not s._started
     # inputs: value, then fresh (age within the deadline), finite and within range
     in_fsr_l = np.asarray(inp["fsr_l"], dtype=R)  # spec/carry_assist.yaml:11
-    ok_fsr_l = inp["fsr_l_age_ms"] <= 30.0 and bool(np.all((in_fsr_l >= C_0) & (in_fsr_l <= C_3000)))
+    ok_fsr_l = inp["fsr_l_age_ms"] <= 30.0 and all(0.0 <= x <= 3000.0 for x in in_fsr_l.tolist())
     in_fsr_r = np.asarray(inp["fsr_r"], dtype=R)  # spec/carry_assist.yaml:12
-    ok_fsr_r = inp["fsr_r_age_ms"] <= 30.0 and bool(np.all((in_fsr_r >= C_0) & (in_fsr_r <= C_3000)))
+    ok_fsr_r = inp["fsr_r_age_ms"] <= 30.0 and all(0.0 <= x <= 3000.0 for x in in_fsr_r.tolist())
     in_hip_vel_l = R(inp["hip_vel_l"])  # spec/carry_assist.yaml:13
     ok_hip_vel_l = inp["hip_vel_l_age_ms"] <= 30.0 and C_M1000 <= in_hip_vel_l <= C_1000
     in_hip_vel_r = R(inp["hip_vel_r"])  # spec/carry_assist.yaml:14
