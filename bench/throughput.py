@@ -150,13 +150,12 @@ def check_port(port: GaitPort, spec: ir.Spec, trace: Trace, reference: Any) -> s
 def _numpy_costs(rows: list[dict[str, Any]]) -> tuple[float, float, float]:
     """What the model's numpy use costs, measured: (us a tick of its two insole range checks as
     it writes them, ns of a numpy float64 scalar add-multiply, ns of the same on Python floats)."""
-    zero, top = np.float64(0.0), np.float64(3000.0)
 
-    def checks() -> None:
+    def checks() -> None:  # as the generated model writes them (codegen/backends/python_model.py)
         for r in rows:
             for name in ("fsr_l", "fsr_r"):
                 a = np.asarray(r[name], dtype=np.float64)
-                bool(np.all((a >= zero) & (a <= top)))
+                all(0.0 <= x <= 3000.0 for x in a.tolist())
 
     def arith(x: Any, y: Any) -> Callable[[], object]:
         def loop() -> None:
@@ -243,7 +242,7 @@ def figures(quick: bool) -> list[Figure]:
     reason = (f"{1e6 / m64:.1f} us a tick against {1e6 / plain_rate:.1f} us for the plain-Python port of the "
               f"foot-sensors logic alone: the model computes every framework's signals and the ramps each tick, on "
               f"numpy scalars ({np_ns:.0f} ns an arithmetic operation against {py_ns:.0f} ns on Python floats), and its "
-              f"two insole range checks on numpy arrays take {check_us:.1f} us")
+              f"two insole arrays' conversion and range checks take {check_us:.1f} us")
     figs.append(Figure("throughput.python_model.float64.ticks_per_s", "Python reference model, float64: step() per tick",
                        m64, "ticks/s", f">= {MODEL_TARGET:,.0f} ticks/s", at_least(m64, MODEL_TARGET),
                        f"{1e6 / m64:.1f} us a tick" if m64 >= MODEL_TARGET else reason))
