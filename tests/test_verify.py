@@ -26,6 +26,7 @@ from gaitspec.verify.arith import FloatArith, LazyFloatArith
 from gaitspec.verify.cex import Witness, csv_columns, stale_age
 from gaitspec.verify.deps import relevance
 from gaitspec.verify.encode import System
+from gaitspec.verify.engine import Budget
 from gaitspec.verify.report import Report
 from gaitspec.verify.run import run_verify, verify
 
@@ -212,7 +213,8 @@ DEFECT_VERDICTS = {
 def test_defect_gets_its_verdict_and_a_replaying_counterexample(name: str, tmp_path: Path) -> None:
     spec = load_spec(DEFECTS / f"{name}.yaml")
     use_c = _have_c()
-    rep = verify(spec, out_dir=tmp_path, runners=replay_runners(use_c))
+    # Wide solver limits: each defect takes seconds, but a busy machine once left one unknown.
+    rep = verify(spec, out_dir=tmp_path, runners=replay_runners(use_c), budget=Budget(query_ms=120_000, property_s=300.0))
     assert rep.status == 1
     prop, verdict = DEFECT_VERDICTS[name]
     failed = rep.failed()
