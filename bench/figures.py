@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 
 
@@ -87,3 +87,14 @@ def to_json(figures: Iterable[Figure]) -> dict[str, dict[str, object]]:
 def dumps(figures: Iterable[Figure]) -> str:
     """The JSON text `gaitspec bench --json` prints."""
     return json.dumps(to_json(figures), indent=1)
+
+
+def module_main(figures: Callable[[bool], list[Figure]], doc: str, argv: list[str] | None = None) -> int:
+    """`python -m bench.<module> [--quick]` for a module whose only output is its figures."""
+    import argparse
+
+    ap = argparse.ArgumentParser(description=doc.split("\n\n")[0])
+    ap.add_argument("--quick", action="store_true")
+    args = ap.parse_args(argv)
+    print(format_table(figures(args.quick)))
+    return 0

@@ -22,7 +22,6 @@ the repetitions.
 
 from __future__ import annotations
 
-import argparse
 import dataclasses
 import functools
 import gc
@@ -285,13 +284,9 @@ def figures(quick: bool) -> list[Figure]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from .figures import format_table
+    from .figures import module_main
 
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--quick", action="store_true")
-    args = ap.parse_args(argv)
-    print(format_table(figures(args.quick)))
-    return 0
+    return module_main(figures, __doc__ or "", argv)
 
 
 if __name__ == "__main__":

@@ -17,7 +17,6 @@ of the C against the Python model (hypothesis examples per second), and `gaitspe
 
 from __future__ import annotations
 
-import argparse
 import json
 import subprocess
 import sys
@@ -186,13 +185,9 @@ def figures(quick: bool) -> list[Figure]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from .figures import format_table
+    from .figures import module_main
 
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--quick", action="store_true")
-    args = ap.parse_args(argv)
-    print(format_table(figures(args.quick)))
-    return 0
+    return module_main(figures, __doc__ or "", argv)
 
 
 if __name__ == "__main__":
