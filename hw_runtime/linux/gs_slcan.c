@@ -4,22 +4,23 @@
  *   t iii L dd..   standard     T iiiiiiii L dd..  extended
  *   d iii C dd..   FD standard  D iiiiiiii C dd..  FD extended (C the FD DLC code; b / B with
  *   bit-rate switch are taken as d / D)
- * Frames to the host go out only while its channel is open. Remote frames are refused. */
+ * Frames to the host go out only while its channel is open. Remote frames are refused.
+ * gs_slcan_parse is the parse alone (gs_protocol.h); gs_slcan_line adds the connection's part. */
 #include <stdio.h>
 #include <string.h>
 
+#include "gs_protocol.h"
 #include "gs_transport.h"
 
 static const uint8_t fd_len[16] = {0, 1, 2, 3, 4, 5, 6, 7, 8, 12, 16, 20, 24, 32, 48, 64};
 
-static void reply(gs_transport *t, gs_conn *c, const char *text)
+static void set_reply(gs_proto_reply *r, const char *text)
 {
-    if (!gs_tr_queue(t, c, text, strlen(text))) {
-        t->stats.dropped++;
-    }
+    r->len = strlen(text);
+    memcpy(r->text, text, r->len + 1u);
 }
 
-static int parse_frame(gs_transport *t, const char *s, size_t n)
+static gs_proto_result parse_frame(const char *s, size_t n, gs_frame *out)
 {
     gs_frame f;
     bool ext = s[0] == 'T' || s[0] == 'D' || s[0] == 'B';
@@ -30,75 +31,89 @@ static int parse_frame(gs_transport *t, const char *s, size_t n)
     size_t i;
     memset(&f, 0, sizeof f);
     if (n < 2 + idn || !gs_hex_field(s + 1, idn, &id) || !gs_hex_field(s + 1 + idn, 1, &code)) {
-        return -1;
+        return GS_PROTO_REFUSED;
     }
     if (!fd && code > 8u) {
-        return -1;
+        return GS_PROTO_REFUSED;
     }
     f.id = id;
     f.len = fd ? fd_len[code] : (uint8_t)code;
     f.flags = (uint8_t)((ext ? GS_FRAME_EXTENDED : 0u) | (fd ? GS_FRAME_FD : 0u));
     if (n != 2 + idn + 2u * f.len) {
-        return -1;
+        return GS_PROTO_REFUSED;
     }
     for (i = 0; i < f.len; i++) {
         uint32_t b;
         if (!gs_hex_field(s + 2 + idn + 2 * i, 2, &b)) {
-            return -1;
+            return GS_PROTO_REFUSED;
         }
         f.data[i] = (uint8_t)b;
     }
     if (!gs_frame_len_valid(&f)) {
-        return -1;
+        return GS_PROTO_REFUSED;
     }
-    gs_tr_push_rx(t, &f, gs_monotonic_ns());
-    return 0;
+    *out = f;
+    return GS_PROTO_FRAME;
+}
+
+gs_proto_result gs_slcan_parse(bool *open, const char *line, size_t n, gs_frame *f, gs_proto_reply *reply)
+{
+    gs_proto_result rc;
+    reply->len = 0;
+    reply->text[0] = '\0';
+    if (n == 0) {
+        set_reply(reply, "\r");
+        return GS_PROTO_DONE;
+    }
+    switch (line[0]) {
+    case 't': case 'T': case 'd': case 'D': case 'b': case 'B':
+        rc = parse_frame(line, n, f);
+        if (rc != GS_PROTO_FRAME) {
+            set_reply(reply, "\a");
+        }
+        return rc; /* no z / Z acknowledgement: python-can does not wait for one */
+    case 'O': case 'L':
+        *open = true;
+        set_reply(reply, "\r");
+        return GS_PROTO_DONE;
+    case 'C':
+        *open = false;
+        set_reply(reply, "\r");
+        return GS_PROTO_DONE;
+    case 'S': case 's': case 'Y': case 'Z': case 'X': case 'W': case 'M': case 'm':
+        set_reply(reply, "\r");
+        return GS_PROTO_DONE;
+    case 'V':
+        set_reply(reply, "V1013\r");
+        return GS_PROTO_DONE;
+    case 'v':
+        set_reply(reply, "v1013\r");
+        return GS_PROTO_DONE;
+    case 'N':
+        set_reply(reply, "NGS01\r");
+        return GS_PROTO_DONE;
+    case 'F':
+        set_reply(reply, "F00\r");
+        return GS_PROTO_DONE;
+    default:
+        set_reply(reply, "\a");
+        return GS_PROTO_REFUSED;
+    }
 }
 
 int gs_slcan_line(gs_transport *t, gs_conn *c, const char *msg, size_t n)
 {
-    size_t len = n - 1; /* without the CR */
-    int rc = 0;
-    if (len == 0) {
-        reply(t, c, "\r");
-        return 0;
+    gs_frame f;
+    gs_proto_reply r;
+    gs_proto_result res = gs_slcan_parse(&t->slcan_open, msg, n > 0 ? n - 1 : 0, &f, &r); /* without the CR */
+    if (r.len > 0 && !gs_tr_queue(t, c, r.text, r.len)) {
+        t->stats.dropped++;
     }
-    switch (msg[0]) {
-    case 't': case 'T': case 'd': case 'D': case 'b': case 'B':
-        rc = parse_frame(t, msg, len);
-        if (rc == 0) {
-            c->active = true;
-        } else {
-            reply(t, c, "\a");
-        }
-        return rc; /* no z / Z acknowledgement: python-can does not wait for one */
-    case 'O': case 'L':
-        t->slcan_open = true;
-        reply(t, c, "\r");
-        return 0;
-    case 'C':
-        t->slcan_open = false;
-        reply(t, c, "\r");
-        return 0;
-    case 'S': case 's': case 'Y': case 'Z': case 'X': case 'W': case 'M': case 'm':
-        reply(t, c, "\r");
-        return 0;
-    case 'V':
-        reply(t, c, "V1013\r");
-        return 0;
-    case 'v':
-        reply(t, c, "v1013\r");
-        return 0;
-    case 'N':
-        reply(t, c, "NGS01\r");
-        return 0;
-    case 'F':
-        reply(t, c, "F00\r");
-        return 0;
-    default:
-        reply(t, c, "\a");
-        return -1;
+    if (res == GS_PROTO_FRAME) {
+        gs_tr_push_rx(t, &f, gs_monotonic_ns());
+        c->active = true;
     }
+    return res == GS_PROTO_REFUSED ? -1 : 0;
 }
 
 size_t gs_slcan_format(const gs_frame *f, char *out, size_t cap)
