@@ -43,10 +43,11 @@ from gaitspec.specs import bundled
 from .figures import Figure, not_measured
 
 ROOT = Path(__file__).resolve().parent.parent
+SPEC_1KHZ = ROOT / "tests" / "specs" / "carry_assist_1khz.yaml"  # the 1 kHz test spec and its CAN binding
+BINDING_1KHZ = ROOT / "tests" / "specs" / "can_carry_assist_1khz.yaml"
 CASES = [
     ("carry_assist 100 Hz", ROOT / "spec" / "carry_assist.yaml", ROOT / "spec" / "bindings" / "can_carry_assist.yaml"),
-    ("1 kHz test spec", ROOT / "tests" / "specs" / "carry_assist_1khz.yaml",
-     ROOT / "tests" / "specs" / "can_carry_assist_1khz.yaml"),
+    ("1 kHz test spec", SPEC_1KHZ, BINDING_1KHZ),
 ]
 
 
@@ -77,7 +78,7 @@ def _values(spec: Any, k: int) -> dict[str, Any]:
     return out
 
 
-def _start(binary: Path, transport: str, tick: str, extra: list[str]) -> tuple[subprocess.Popen[str], int]:
+def start_runtime(binary: Path, transport: str, tick: str, extra: list[str]) -> tuple[subprocess.Popen[str], int]:
     argv = [str(binary), "--transport", transport, "--listen", "127.0.0.1:0", "--tick", tick, *extra]
     p = subprocess.Popen(argv, stdout=subprocess.PIPE, text=True)
     assert p.stdout is not None
@@ -104,7 +105,7 @@ def _stop(p: subprocess.Popen[str]) -> str:
     return out
 
 
-def _stat(out: str, name: str) -> int:
+def exit_stat(out: str, name: str) -> int:
     m = re.search(rf"^{name}: (\d+)", out, re.M)
     return int(m.group(1)) if m else -1
 
@@ -114,7 +115,7 @@ def _msg(fid: int, data: bytes) -> can.Message:
 
 
 def bench_sync(case: str, binary: Path, spec: Any, b: CanBinding, transport: str, ticks: int) -> Row:
-    p, port = _start(binary, transport, "sync", [])
+    p, port = start_runtime(binary, transport, "sync", [])
     bus = _bus(transport, port)
     rtts: list[float] = []
     sent = 0
@@ -141,7 +142,7 @@ def bench_sync(case: str, binary: Path, spec: Any, b: CanBinding, transport: str
     finally:
         _close(bus)
     out = _stop(p)
-    received = _stat(out, "frames received") - ticks  # without the SYNCs
+    received = exit_stat(out, "frames received") - ticks  # without the SYNCs
     lost = (sent - received) + (len(cmd_ids) * ticks - commands)
     us = np.array(rtts) * 1e6
     p50, p99 = (float(x) for x in np.percentile(us, [50, 99]))
@@ -151,7 +152,7 @@ def bench_sync(case: str, binary: Path, spec: Any, b: CanBinding, transport: str
 def bench_timer(case: str, binary: Path, spec: Any, b: CanBinding, transport: str, seconds: float,
                 fifo: bool = False) -> Row:
     extra = ["--duration", str(seconds + 1.0), *(["--rt-priority", "50"] if fifo else [])]
-    p, port = _start(binary, transport, "timer", extra)
+    p, port = start_runtime(binary, transport, "timer", extra)
     bus = _bus(transport, port)
     period = 1.0 / spec.rate_hz
     sent = 0
@@ -181,14 +182,14 @@ def bench_timer(case: str, binary: Path, spec: Any, b: CanBinding, transport: st
         done.set()
         th.join()
         _close(bus)
-    lost = sent - _stat(out, "frames received") + _stat(out, "frames dropped")
+    lost = sent - exit_stat(out, "frames received") + exit_stat(out, "frames dropped")
     lat = re.search(r"^latency us .*: p50 (\d+) p99 (\d+) max (\d+)", out, re.M)
     p50, p99, mx = (float(x) for x in lat.groups()) if lat else (float("nan"),) * 3
-    return Row(case, transport, "timer" + (" FIFO" if fifo else "") + ": frame read -> commands", _stat(out, "ticks"),
-               sent, lost, p50, p99, mx, str(_stat(out, "deadline misses")))
+    return Row(case, transport, "timer" + (" FIFO" if fifo else "") + ": frame read -> commands", exit_stat(out, "ticks"),
+               sent, lost, p50, p99, mx, str(exit_stat(out, "deadline misses")))
 
 
-def _fifo_allowed(binary: Path) -> bool:
+def fifo_allowed(binary: Path) -> bool:
     res = subprocess.run([str(binary), "--rt-priority", "50", "--duration", "0.01", "--listen", "127.0.0.1:0"],
                          capture_output=True, text=True)
     return res.returncode == 0
@@ -307,7 +308,7 @@ def figures(quick: bool) -> list[Figure]:
     with tempfile.TemporaryDirectory() as tmp:
         binary = build_runtime(spec, b, "carry_assist.yaml", "can_carry_assist.yaml", Path(tmp) / "rt").binary
         floor = _paced_against(*_echo_peer(b.encode_sync()[0], replies), ticks, b, cmd_ids)
-        rt = _paced_against(*_start(binary, "socketcand", "sync", []), ticks, b, cmd_ids)
+        rt = _paced_against(*start_runtime(binary, "socketcand", "sync", []), ticks, b, cmd_ids)
     return [*_paced_figures(keys[0][0], keys[0][1], rt, floor), *_paced_figures(keys[1][0], keys[1][1], floor, None)]
 
 
@@ -331,7 +332,7 @@ def main() -> int:
                 n = args.ticks if transport == "socketcand" else max(args.ticks // 5, 10)
                 rows.append(bench_sync(case, binary, spec, b, transport, n))
                 rows.append(bench_timer(case, binary, spec, b, transport, args.seconds))
-                if transport == "socketcand" and _fifo_allowed(binary):
+                if transport == "socketcand" and fifo_allowed(binary):
                     rows.append(bench_timer(case, binary, spec, b, transport, args.seconds, fifo=True))
     print()
     print(f"| {'case':<20} | {'transport':<10} | {'measure':<34} | {'ticks':>6} | {'sent':>6} | {'lost':>4} | "

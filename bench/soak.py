@@ -1,0 +1,302 @@
+"""Soak: the C runtime against playback of a recording at 1 kHz over socketcand, for minutes.
+
+gaitspec-rt, built as `gaitspec build` builds it for the 1 kHz test spec, ticks on its own clock
+(`--tick timer`) and serves socketcand on 127.0.0.1; playback (`gaitspec.sim.can.playback`) plays
+the bundled recording gaitpdb_GaCo01_01 (121 s, resampled to 1 kHz, looped to fill the time) as
+the sensors' frames at their cycle times. Each loop of the recording starts with the operator's
+enable released for half a second, as a session would: a fault latched in the loop before
+(an overrun on a busy machine) is cleared and the torque ramps in again.
+
+What it reports, and the bounds it checks (exit status 1 when one is not met):
+
+- frames playback sent and the runtime received (its exit report): lost = sent - received, 0;
+- the torque commands playback was owed (one per drive for every tick the status frames'
+  counter says ran) and did not receive: 0; and the frames the runtime dropped: 0;
+- crashes: the runtime's exit status after SIGTERM, 0 (a signal counts as a crash);
+- every tick in the per-tick log (rows = the ticks it reports, numbered 0..n-1) and every
+  period either ticked or counted as a deadline miss;
+- deadline misses and the latency (newest sensor frame read to commands sent, per tick, from
+  the log): reported, no bound, since a shared machine sets them;
+- resident memory (VmRSS) of the runtime after a 5 s warm-up and at the end, sampled every
+  second in between: growth at most 64 KiB; its open descriptors at both ends: the same.
+
+    python -m gaitspec.bench.soak [--minutes M | --seconds S] [--json] [--rt-priority N]
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import logging
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import can
+import numpy as np
+
+from gaitspec import ir
+from gaitspec.backends.runtime_build import build_runtime
+from gaitspec.can import CanBinding, load_can_binding
+from gaitspec.frontend import load_spec
+from gaitspec.sim.can.bus import open_bus
+from gaitspec.sim.can.playback import Playback, PlaybackOptions, PlaybackResult
+from gaitspec.sim.can.recorder import Recorder
+from gaitspec.sim.native.rtlog import read_runtime_log
+from gaitspec.sim.traces.trace import Trace
+from gaitspec.sim.traces.tracefile import bundled_recording, load_trace
+
+from .figures import Figure, at_most, dumps, format_table
+from .runtime_latency import BINDING_1KHZ, SPEC_1KHZ, exit_stat, start_runtime
+
+RECORDING = "gaitpdb_GaCo01_01.csv"
+WARMUP_S = 5.0  # memory and descriptors are first read this long after playback starts
+SAMPLE_EVERY_S = 1.0
+RSS_GROWTH_KIB = 64  # the bound on VmRSS growth: the runtime has no heap, so a page or two of slack
+ENABLE_RELEASED_S = 0.5  # at the start of each loop of the recording
+NO_LATENCY = 4294967295  # latency_us of a tick that read no sensor frame
+
+
+@dataclass
+class Memory:
+    """The runtime's VmRSS and open descriptors, read from /proc while it runs."""
+
+    pid: int
+    rss_kib: list[int] = field(default_factory=list)
+    fds: list[int] = field(default_factory=list)
+
+    def sample(self) -> None:
+        status = Path(f"/proc/{self.pid}/status").read_text()
+        rss = [x for x in status.splitlines() if x.startswith("VmRSS:")]
+        if not rss:  # exited, not yet reaped
+            raise ProcessLookupError(f"process {self.pid} has exited")
+        self.rss_kib.append(int(rss[0].split()[1]))
+        self.fds.append(len(os.listdir(f"/proc/{self.pid}/fd")))
+
+
+@dataclass
+class SoakResult:
+    seconds: float  # the time played
+    loops: float  # how many times the recording was played
+    rt_priority: int  # 0: the default scheduler
+    frames_sent: int  # by playback
+    frames_received: int  # by the runtime (its exit report)
+    commands_owed: int
+    commands_lost: int
+    rt_frames_sent: int  # by the runtime, from its start (before playback joined too)
+    rt_frames_dropped: int
+    pb_frames_received: int  # by playback, until the runtime exited
+    exit_status: int | None  # None: it did not exit when told
+    ticks: int  # the runtime's
+    ticks_logged: int
+    ticks_numbered: bool  # the log's tick column is 0..n-1
+    periods: int  # periods from the first deadline to the last logged tick's
+    misses_after_bound: int  # at most this many periods skipped after the last logged tick (it overran)
+    deadline_misses: int
+    faults: str
+    latency_us: np.ndarray  # per tick that read a sensor frame
+    rss_kib: list[int]
+    fds: list[int]
+    playback_timing: str
+    playback_error: str = ""
+
+    @property
+    def frames_lost(self) -> int:
+        return self.frames_sent - self.frames_received
+
+    @property
+    def crashes(self) -> int:
+        return 0 if self.exit_status == 0 else 1
+
+    @property
+    def rss_growth_kib(self) -> int:
+        return self.rss_kib[-1] - self.rss_kib[0]
+
+    @property
+    def every_tick_logged(self) -> bool:
+        """Each tick in the log, and each period up to the last logged tick either ticked or was
+        counted missed (the misses counted after it: those its own overrun skipped)."""
+        after = self.deadline_misses - (self.periods - self.ticks)
+        return (self.ticks_logged == self.ticks and self.ticks_numbered
+                and 0 <= after <= self.misses_after_bound)
+
+
+def looped(trace: Trace, ticks: int, released_ticks: int) -> Trace:
+    """The recording repeated to `ticks` ticks, the enable released for `released_ticks` at the
+    start of each repetition; ages and reference columns repeat with it, time runs on."""
+    reps = -(-ticks // trace.ticks)
+
+    def rep(a: np.ndarray) -> np.ndarray:
+        return np.concatenate([a] * reps)[:ticks]
+
+    values = {k: rep(v) for k, v in trace.values.items()}
+    enable = values["enable"]
+    for start in range(0, ticks, trace.ticks):
+        enable[start:start + released_ticks] = 0.0
+    return Trace(trace.rate_hz, np.arange(ticks) / trace.rate_hz, values,
+                 {k: rep(v) for k, v in trace.ages_ms.items()}, {k: rep(v) for k, v in trace.reference.items()},
+                 f"{trace.source} x {ticks / trace.ticks:.2f}", trace.warnings)
+
+
+def _play(port: int, spec: ir.Spec, binding: CanBinding, trace: Trace,
+          mem: Memory) -> tuple[PlaybackResult | None, int, str, can.BusABC]:
+    """Play the trace; sample the runtime's memory after the warm-up and every second after."""
+    warmup = round(WARMUP_S * trace.rate_hz)
+    every = round(SAMPLE_EVERY_S * trace.rate_hz)
+
+    def progress(k: int, total: int, _stats: object) -> None:
+        if k >= warmup and (k - warmup) % every == 0:
+            mem.sample()
+
+    bus = open_bus("socketcand", f"127.0.0.1:{port}")
+    pb = Playback(spec, binding, trace, bus, Recorder(None), PlaybackOptions(progress=progress))
+    try:
+        result: PlaybackResult | None = pb.run()
+        error = ""
+    except (can.CanError, OSError) as exc:  # the runtime went away: its exit status tells why
+        result, error = None, f"playback stopped: {exc}"
+    with contextlib.suppress(OSError, ProcessLookupError):
+        mem.sample()  # the end, while playback is still connected
+    return result, pb.stats.received, error, bus
+
+
+def _stop_while_reading(p: subprocess.Popen[str], bus: can.BusABC, timeout_s: float = 10.0) -> tuple[int | None, str, int]:
+    """SIGTERM the runtime while still reading the bus (its zero-torque frames go out at exit);
+    (exit status, its report, frames read meanwhile)."""
+    got = 0
+    p.send_signal(signal.SIGTERM)
+    end = time.monotonic() + timeout_s
+    with contextlib.suppress(can.CanError, OSError):
+        while time.monotonic() < end:
+            msg = bus.recv(0.05)
+            if msg is not None:
+                got += 1
+            elif p.poll() is not None:
+                break
+    with contextlib.suppress(can.CanError, OSError):
+        bus.shutdown()
+    try:
+        out = p.communicate(timeout=max(1.0, end - time.monotonic()))[0]
+    except subprocess.TimeoutExpired:
+        p.kill()
+        return None, p.communicate()[0], got
+    return p.returncode, out, got
+
+
+def run_soak(seconds: float, rt_priority: int = 0, work_dir: Path | None = None) -> SoakResult:
+    """Build the 1 kHz runtime, soak it for `seconds` of playback, and collect the figures."""
+    logging.getLogger("can").setLevel(logging.ERROR)  # python-can warns of every split TCP read
+    spec = load_spec(SPEC_1KHZ)
+    binding = load_can_binding(spec, BINDING_1KHZ)
+    recording = load_trace(spec, bundled_recording(RECORDING))
+    ticks = round(seconds * spec.rate_hz)
+    trace = looped(recording, ticks, round(ENABLE_RELEASED_S * spec.rate_hz))
+    with tempfile.TemporaryDirectory(dir=work_dir) as tmp:
+        binary = build_runtime(spec, binding, SPEC_1KHZ.name, BINDING_1KHZ.name, Path(tmp) / "rt").binary
+        log = Path(tmp) / "soak.gsrt"
+        extra = ["--log", str(log), *(["--rt-priority", str(rt_priority)] if rt_priority else [])]
+        p, port = start_runtime(binary, "socketcand", "timer", extra)
+        mem = Memory(p.pid)
+        try:
+            result, pb_received, error, bus = _play(port, spec, binding, trace, mem)
+            status, out, after = _stop_while_reading(p, bus)
+        finally:
+            if p.poll() is None:
+                p.kill()
+                p.communicate()
+        df = read_runtime_log(log)
+    period = float(df.attrs["period_us"])
+    tick = df["tick"].to_numpy().astype(np.int64)
+    lat = df["latency_us"].to_numpy()
+    # the deadline of the last logged tick, in periods since start (the first is one period in),
+    # and how many periods its own overrun can have skipped after it
+    last = df.iloc[-1] if len(df) else None
+    periods = round((float(last["time_us"]) - float(last["late_us"])) / period) if last is not None else 0
+    after = int((float(last["late_us"]) + float(last["exec_us"])) // period) + 1 if last is not None else 0
+    faults = next((x.split(": ", 1)[1] for x in out.splitlines() if x.startswith("faults: ")), "?")
+    return SoakResult(
+        seconds=ticks / spec.rate_hz, loops=ticks / recording.ticks, rt_priority=rt_priority,
+        frames_sent=result.stats.sent if result else -1, frames_received=exit_stat(out, "frames received"),
+        commands_owed=result.stats.expected if result else -1, commands_lost=result.stats.lost if result else -1,
+        rt_frames_sent=exit_stat(out, "frames sent"), rt_frames_dropped=exit_stat(out, "frames dropped"),
+        pb_frames_received=pb_received + after, exit_status=status, ticks=exit_stat(out, "ticks"),
+        ticks_logged=len(df), ticks_numbered=bool((tick == np.arange(len(tick))).all()), periods=periods, misses_after_bound=after,
+        deadline_misses=exit_stat(out, "deadline misses"), faults=faults,
+        latency_us=lat[lat != NO_LATENCY].astype(np.float64), rss_kib=mem.rss_kib or [-1], fds=mem.fds or [-1],
+        playback_timing=result.lateness if result else "-", playback_error=error)
+
+
+def figures(r: SoakResult) -> list[Figure]:
+    """The soak's figures; a figure with a target is one of the bounds the exit status checks."""
+    lat = r.latency_us if r.latency_us.size else np.array([float("nan")])
+    p50, p99 = (float(x) for x in np.percentile(lat, [50, 99]))
+    sched = f"SCHED_FIFO priority {r.rt_priority}" if r.rt_priority else "the default scheduler"
+    zero = "0"
+    rss_note = f"sampled every {SAMPLE_EVERY_S:g} s from {WARMUP_S:g} s: max {max(r.rss_kib)} KiB"
+
+    def exactly(value: float, want: float) -> bool:
+        return value == want
+
+    return [
+        Figure("soak.seconds", f"played: {RECORDING} at 1 kHz, looped", r.seconds, "s",
+               note=f"{r.loops:.2f} times the recording; playback timing: {r.playback_timing}"),
+        Figure("soak.frames_sent", "frames sent by playback (sensors, drive replies)", float(r.frames_sent), "frames"),
+        Figure("soak.frames_received", "frames received by the runtime", float(r.frames_received), "frames"),
+        Figure("soak.frames_lost", "frames lost (sent - received)", float(r.frames_lost), "frames", zero,
+               exactly(r.frames_lost, 0)),
+        Figure("soak.commands_lost", "torque commands owed to playback and not received", float(r.commands_lost),
+               "commands", zero, exactly(r.commands_lost, 0), f"of {r.commands_owed} owed"),
+        Figure("soak.runtime_frames_dropped", "frames the runtime dropped (its peer not reading)",
+               float(r.rt_frames_dropped), "frames", zero, exactly(r.rt_frames_dropped, 0),
+               f"it sent {r.rt_frames_sent} from its start; playback, which joined later, read {r.pb_frames_received}"),
+        Figure("soak.crashes", "crashes (exit status after SIGTERM not 0)", float(r.crashes), "", zero,
+               exactly(r.crashes, 0), f"exit status {r.exit_status}" + (f"; {r.playback_error}" if r.playback_error else "")),
+        Figure("soak.ticks", "ticks the runtime ran", float(r.ticks), "ticks", "every tick logged",
+               r.every_tick_logged, f"{r.ticks_logged} logged; {r.ticks} ran + {r.deadline_misses} missed "
+               f"= {r.ticks + r.deadline_misses} of {r.periods} periods; faults seen: {r.faults}"),
+        Figure("soak.deadline_misses", "deadline misses (each an OVERRUN, zero torque)", float(r.deadline_misses),
+               "ticks", note=sched),
+        Figure("soak.latency_p50_us", "sensor frame read -> commands sent, p50", p50, "us",
+               note=f"from the per-tick log, {r.latency_us.size} ticks that read a sensor frame"),
+        Figure("soak.latency_p99_us", "sensor frame read -> commands sent, p99", p99, "us"),
+        Figure("soak.latency_max_us", "sensor frame read -> commands sent, max", float(np.max(lat)), "us"),
+        Figure("soak.rss_start_kib", f"runtime VmRSS after {WARMUP_S:g} s", float(r.rss_kib[0]), "KiB"),
+        Figure("soak.rss_end_kib", "runtime VmRSS at the end", float(r.rss_kib[-1]), "KiB", note=rss_note),
+        Figure("soak.rss_growth_kib", "runtime VmRSS growth, end - start", float(r.rss_growth_kib), "KiB",
+               f"<= {RSS_GROWTH_KIB} KiB", at_most(float(r.rss_growth_kib), RSS_GROWTH_KIB)
+               if r.rss_kib[0] >= 0 else False),
+        Figure("soak.fds_start", f"runtime open descriptors after {WARMUP_S:g} s", float(r.fds[0]), "fds"),
+        Figure("soak.fds_end", "runtime open descriptors at the end", float(r.fds[-1]), "fds", "= start",
+               exactly(r.fds[-1], r.fds[0]) and r.fds[0] >= 0, f"{min(r.fds)}-{max(r.fds)} over the samples"),
+    ]
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    length = ap.add_mutually_exclusive_group()
+    length.add_argument("--minutes", type=float, help="how long to play (default 10)")
+    length.add_argument("--seconds", type=float, help="how long to play, in seconds")
+    ap.add_argument("--rt-priority", type=int, default=0, metavar="N",
+                    help="run the runtime under SCHED_FIFO at priority N (default: the default scheduler)")
+    ap.add_argument("--json", action="store_true", help="the figures as JSON ({key: {value, unit, target, met, note}})")
+    args = ap.parse_args(argv)
+    seconds = args.seconds if args.seconds is not None else 60.0 * (args.minutes if args.minutes is not None else 10.0)
+    if seconds < WARMUP_S + 2 * SAMPLE_EVERY_S:
+        ap.error(f"the soak needs more than the {WARMUP_S:g} s warm-up: give at least {WARMUP_S + 2 * SAMPLE_EVERY_S:g} s")
+    figs = figures(run_soak(seconds, args.rt_priority))
+    print(dumps(figs) if args.json else format_table(figs))
+    return verdict(figs)
+
+
+def verdict(figs: list[Figure]) -> int:
+    """The exit status: 1 when a bound is not met (a loss, a crash, growth, a tick not logged)."""
+    return 1 if any(f.met is False for f in figs) else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
