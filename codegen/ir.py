@@ -57,6 +57,7 @@ class Param:
     members: tuple[str, ...]  # enum members, else ()
     doc: str
     loc: Loc
+    live: bool = False  # may change while torque is enabled (the others only while it is disabled)
 
 
 @dataclass(frozen=True)

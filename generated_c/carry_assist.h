@@ -27,15 +27,15 @@
 
 /* Generator and runtime are locked by format: gaitspec_runtime.h checks GAITSPEC_GENERATED_FORMAT,
  * and this header checks GAITSPEC_RUNTIME_FORMAT when the runtime header came first. */
-#define CARRY_ASSIST_GENERATOR_FORMAT 2
-#define GAITSPEC_GENERATED_FORMAT 2
+#define CARRY_ASSIST_GENERATOR_FORMAT 3
+#define GAITSPEC_GENERATED_FORMAT 3
 #if defined(GAITSPEC_RUNTIME_FORMAT) && (GAITSPEC_RUNTIME_FORMAT != CARRY_ASSIST_GENERATOR_FORMAT)
 #error "carry_assist.h: generated for another gaitspec format than this runtime; regenerate it"
 #endif
 
 /* sha256 of the spec text (and any --set overrides); the uint32 is its first 8 hex digits. */
-#define CARRY_ASSIST_SPEC_HASH "94427e12794c81b4b8c9e22dc218a31dd5a3cc1f15166bcb9046f42aaaef9356"
-#define CARRY_ASSIST_SPEC_HASH32 UINT32_C(0x94427e12)
+#define CARRY_ASSIST_SPEC_HASH "954a49c9f87edc25a5f7b4046866b5fbac0ef70d36361703d93ebb77309720ef"
+#define CARRY_ASSIST_SPEC_HASH32 UINT32_C(0x954a49c9)
 #define CARRY_ASSIST_RATE_HZ 100.0
 #define CARRY_ASSIST_N_INPUTS 6
 #define CARRY_ASSIST_N_PARAMS 20
@@ -54,6 +54,7 @@ typedef float carry_assist_real;
 #define CARRY_ASSIST_OK 0
 #define CARRY_ASSIST_EUNKNOWN (-1) /* no such parameter */
 #define CARRY_ASSIST_ERANGE (-2) /* outside the declared range, or not an enum member index */
+#define CARRY_ASSIST_ELOCKED (-3) /* not `live` and torque enabled: refused by the runtime, never the setter */
 
 /* parameter framework, spec/carry_assist.yaml:19 */
 enum {
@@ -127,6 +128,10 @@ typedef enum {
     CARRY_ASSIST_PARAM_RAMP_OFF_MS = 19,
     CARRY_ASSIST_PARAM_COUNT = 20
 } carry_assist_param_id;
+
+/* Whether parameter `id` may change while torque is enabled (`live: true` in the spec). The others
+ * change only while it is disabled; a runtime refuses them while enabled with CARRY_ASSIST_ELOCKED. */
+#define CARRY_ASSIST_LIVE_PARAM(id) ((unsigned)(id) == (unsigned)CARRY_ASSIST_PARAM_K_MYO)
 
 /* A ramped output: a new target starts from the current value and is reached in n ticks. */
 typedef struct {

@@ -30,7 +30,7 @@
 #include "carry_assist.h"
 
 #define CARRY_ASSIST_CAN_GLUE_FORMAT 1
-#define CARRY_ASSIST_CAN_SPEC_HASH32 UINT32_C(0x94427e12) /* must equal CARRY_ASSIST_SPEC_HASH32 */
+#define CARRY_ASSIST_CAN_SPEC_HASH32 UINT32_C(0x954a49c9) /* must equal CARRY_ASSIST_SPEC_HASH32 */
 #define CARRY_ASSIST_CAN_SYNC_ID 0x080u
 #define CARRY_ASSIST_CAN_PERIOD_US 10000u /* the spec's tick, 100 Hz */
 #define CARRY_ASSIST_CAN_BITRATE 1000000u
@@ -116,7 +116,7 @@ size_t carry_assist_can_tx(const carry_assist_outputs *out, const carry_assist_c
 size_t carry_assist_can_tx_safe(const carry_assist_can_status *st, gs_frame *frames, size_t cap);
 
 /* The acknowledge of a parameter request: `result` is the setter's code (CARRY_ASSIST_OK,
- * _EUNKNOWN, _ERANGE), `value` the value in effect after it. Returns 0. */
+ * _EUNKNOWN, _ERANGE, or the runtime's _ELOCKED), `value` the value in effect after it. Returns 0. */
 int carry_assist_can_param_ack(uint16_t index, int result, double value, gs_frame *f);
 
 /* Frames that put AK drives in motor mode / take them out of it (none for the own protocol). */

@@ -123,6 +123,7 @@ extern "C" {
 #define CARRY_ASSIST_DBC_STATUS_GAIT_STATE_SINGLE_STANCE_R_CHOICE (3u)
 #define CARRY_ASSIST_DBC_STATUS_GAIT_STATE_FAULT_CHOICE (4u)
 
+#define CARRY_ASSIST_DBC_PARAM_ACK_RESULT_LOCKED_CHOICE (-3)
 #define CARRY_ASSIST_DBC_PARAM_ACK_RESULT_REFUSED_CHOICE (-2)
 #define CARRY_ASSIST_DBC_PARAM_ACK_RESULT_UNKNOWN_CHOICE (-1)
 #define CARRY_ASSIST_DBC_PARAM_ACK_RESULT_APPLIED_CHOICE (0)
@@ -713,7 +714,7 @@ struct carry_assist_dbc_status_t {
 /**
  * Signals in message ParamAck.
  *
- * Parameter acknowledge: the index, the result code (0 applied, -1 no such parameter, -2 outside its range: refused, not applied) and the value in effect after the request.
+ * Parameter acknowledge: the index, the result code (0 applied, -1 no such parameter, -2 outside its range, -3 locked: changes only while torque is disabled; refused ones not applied) and the value in effect after the request.
  *
  * All signal values are as on the CAN bus.
  */
@@ -726,7 +727,7 @@ struct carry_assist_dbc_param_ack_t {
     uint16_t index;
 
     /**
-     * 0 applied, -1 no such parameter, -2 outside its range (refused).
+     * 0 applied, -1 no such parameter, -2 outside its range (refused), -3 locked: not live, changes only while torque is disabled (refused).
      *
      * Range: -128..127 (-128..127 -)
      * Scale: 1

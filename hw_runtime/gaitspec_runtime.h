@@ -11,7 +11,7 @@
 #define GAITSPEC_RUNTIME_H
 
 /* The generated-code format this runtime is written for (gaitspec.GENERATOR_FORMAT). */
-#define GAITSPEC_RUNTIME_FORMAT 2
+#define GAITSPEC_RUNTIME_FORMAT 3
 
 #if defined(GAITSPEC_GENERATED_FORMAT) && (GAITSPEC_GENERATED_FORMAT != GAITSPEC_RUNTIME_FORMAT)
 #error "generated code has another gaitspec format than this runtime: regenerate it with `gaitspec generate`"

@@ -17,7 +17,7 @@ inputs:
 
 params:
   framework:   {enum: [foot_sensors, foot_sensors_2, actuators_velocity], default: foot_sensors}
-  k_myo:       {unit: Nm, range: [0, 40], default: 10, doc: "user-selected gain K_myo"}
+  k_myo:       {unit: Nm, range: [0, 40], default: 10, live: true, doc: "user-selected gain K_myo"}  # live: the user's gain knob while walking; the others re-shape the gait logic mid-stride
   emg_max:     {unit: "1", range: [0.05, 1], default: 1, doc: "EMG_forearm^MAX"}
   k_double:    {range: [0, 1], default: 0.5, doc: "factor of each leg in double stance"}
   k_single:    {range: [0, 1], default: 0.5, doc: "factor of the stance leg in single stance (1.0 gives it the whole torque)"}

@@ -63,12 +63,13 @@ def test_parameters_between_steps_with_acks(sup: Supervisor, default_spec: ir.Sp
     sup.param_request(k_myo, 99.0)  # out of range: refused, never applied
     sup.param_request(500, 1.0)  # no such parameter
     r = sup.step(*walking())
-    assert r.acks == [(k_myo, -2, 99.0), (500, -1, 1.0)] and r.outputs["tau_l"] == 5.0
+    assert r.acks == [(k_myo, -2, 20.0), (500, -1, 1.0)] and r.outputs["tau_l"] == 5.0  # the value in effect
     assert fault_names(r.status[1]) == ["param_refused"]
     assert sup.step(*walking()).status[1] == 0  # the bit says "since the last tick" only
     framework = next(p.index for p in default_spec.params if p.name == "framework")
+    sup.step(*walking(enable=False))  # framework is not live: it changes only while torque is disabled
     sup.param_request(framework, 1.5)  # an enum takes a member index
-    assert sup.step(*walking()).acks == [(framework, -2, 1.5)]
+    assert sup.step(*walking(enable=False)).acks == [(framework, -2, 0.0)]
 
 
 def test_requests_beyond_the_queue_are_refused(sup: Supervisor, default_spec: ir.Spec) -> None:

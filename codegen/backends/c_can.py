@@ -188,7 +188,7 @@ size_t {p}_tx(const {spec.name}_outputs *out, const {p}_status *st, gs_frame *fr
 size_t {p}_tx_safe(const {p}_status *st, gs_frame *frames, size_t cap);
 
 /* The acknowledge of a parameter request: `result` is the setter's code ({spec.name.upper()}_OK,
- * _EUNKNOWN, _ERANGE), `value` the value in effect after it. Returns 0. */
+ * _EUNKNOWN, _ERANGE, or the runtime's _ELOCKED), `value` the value in effect after it. Returns 0. */
 int {p}_param_ack(uint16_t index, int result, double value, gs_frame *f);
 
 /* Frames that put AK drives in motor mode / take them out of it (none for the own protocol). */

@@ -3,7 +3,7 @@
 The portable runtime core (hw_runtime/core) is written once against `gs_*` names; this backend
 maps them to one spec's generated step (`<name>.h`) and CAN glue (`<name>_can.h`) and writes
 the few per-spec helpers the supervisor needs: saturate the outputs to their spec ranges, the
-safe outputs, whether the operator's enable is released, whether a machine is in its fault
+safe outputs, whether the operator's enable is released or held, whether a machine is in its fault
 state, the state the status frame reports, and the per-tick log record's spec columns.
 """
 
@@ -100,6 +100,8 @@ def _header(spec: ir.Spec, cols: list[LogColumn]) -> str:
         f"#define GS_RX_IDS {P}_CAN_RX_IDS",
         f"#define GS_N_RX_IDS {P}_CAN_N_RX_IDS",
         f"#define GS_OK {P}_OK",
+        f"#define GS_ELOCKED {P}_ELOCKED",
+        f"#define gs_param_live(index) {P}_LIVE_PARAM(index)",
         "",
         *[f"typedef {c} {g};" for g, c in maps],
         "",
@@ -131,12 +133,16 @@ def _header(spec: ir.Spec, cols: list[LogColumn]) -> str:
         "void gs_spec_safe_outputs(gs_outputs *o);",
         "/* The operator's enable is fresh and released (re-arms the supervisor after a fault). */",
         "bool gs_spec_enable_released(const gs_inputs *in);",
+        "/* The operator's enable is fresh and held: torque is enabled, only live parameters change. */",
+        "bool gs_spec_enable_held(const gs_inputs *in);",
         "/* A machine is in its fault state. */",
         "bool gs_spec_step_fault(const gs_state *s);",
         "/* The state the status frame reports. */",
         "uint8_t gs_spec_status_state(const gs_state *s);",
         "/* Parameter `index`'s value in p (or `otherwise` for an index the spec does not have). */",
         "double gs_spec_param_value(const gs_params *p, uint16_t index, double otherwise);",
+        "/* Parameter `index` is one of the spec's and not live: refused (GS_ELOCKED) while torque is enabled. */",
+        "bool gs_spec_param_locked(uint16_t index);",
         "/* The spec columns of the log record, packed little-endian at rec. */",
         "void gs_spec_log_pack(const gs_inputs *in, const gs_state *s, const gs_outputs *o, uint8_t *rec);",
         "",
@@ -166,6 +172,11 @@ def _source(spec: ir.Spec, cols: list[LogColumn], status: ir.Machine) -> str:
         w += ["    (void)in;", f"    return false; /* no bool input `{ENABLE_INPUT}`: a fault holds until restart */"]
     else:
         w.append(f"    return in->{en.name}_age_ms <= {int(en.fresh_ms)}u && !in->{en.name};")
+    w += ["}", "", "bool gs_spec_enable_held(const gs_inputs *in)", "{"]
+    if en is None:
+        w += ["    (void)in;", f"    return false; /* no bool input `{ENABLE_INPUT}`: never seen enabled */"]
+    else:
+        w.append(f"    return in->{en.name}_age_ms <= {int(en.fresh_ms)}u && in->{en.name};")
     w += ["}", "", "bool gs_spec_step_fault(const gs_state *s)", "{"]
     terms = [f"s->{m.name} == {st.index}u" for m in spec.machines for st in m.states if st.name == FAULT_STATE]
     w += [f"    return {' || '.join(terms)};"] if terms else ["    (void)s;", "    return false;"]
@@ -175,6 +186,12 @@ def _source(spec: ir.Spec, cols: list[LogColumn], status: ir.Machine) -> str:
     for p in spec.params:
         w += [f"    case {p.index}u:", f"        return (double)p->{p.name};"]
     w += ["    default:", "        (void)p;", "        return otherwise;", "    }", "}", ""]
+    w += ["bool gs_spec_param_locked(uint16_t index)", "{"]
+    if spec.params:
+        w.append(f"    return index < {len(spec.params)}u && !gs_param_live(index);")
+    else:
+        w += ["    (void)index;", "    return false;"]
+    w += ["}", ""]
     w += ["void gs_spec_log_pack(const gs_inputs *in, const gs_state *s, const gs_outputs *o, uint8_t *rec)", "{"]
     off = 0
     for c in cols:

@@ -23,7 +23,9 @@ Frame = tuple[int, bytes]
 FAULT_BITS = ("STEP_FAULT", "OVERRUN", "TRANSPORT", "BAD_FRAME", "PARAM_REFUSED", "SHUTDOWN")
 FAULT_MASK = 0xFF  # the status carries the low 8 bits
 HEARTBEAT_OPERATIONAL, HEARTBEAT_STOPPED = 5, 4
-PARAM_OK, PARAM_EUNKNOWN, PARAM_ERANGE = 0, -1, -2
+# Result codes of a parameter acknowledge: the setter's, and the runtime's refusal of a parameter
+# that is not `live` while torque is enabled.
+PARAM_OK, PARAM_EUNKNOWN, PARAM_ERANGE, PARAM_ELOCKED = 0, -1, -2, -3
 
 # What a frame is, seen from the controller (the C glue's rx events in capitals).
 INPUT, ENABLE, SYNC, PARAM = "input", "enable", "sync", "param"

@@ -12,7 +12,7 @@ from ..units import DIMENSIONLESS, Unit, fmt
 from ..yamlsrc import Map, Node, Scalar, Seq
 from .context import Context, Poisoned, Scope
 from .expressions import expr
-from .nodes import IDENT, check_keys, doc, number, scalar, text, unit_of, value_range, want_map
+from .nodes import IDENT, check_keys, doc, flag, number, scalar, text, unit_of, value_range, want_map
 
 
 def input_decl(ctx: Context, name: str, key: Scalar, node: Node, index: int) -> None:
@@ -51,7 +51,8 @@ def input_decl(ctx: Context, name: str, key: Scalar, node: Node, index: int) -> 
 
 def param_decl(ctx: Context, name: str, key: Scalar, node: Node, index: int) -> None:
     m = want_map(node, f"parameter '{name}'", key.loc)
-    check_keys(m, {"type", "enum", "default", "range", "unit", "doc"}, f"parameter '{name}'")
+    check_keys(m, {"type", "enum", "default", "range", "unit", "live", "doc"}, f"parameter '{name}'")
+    live = flag(ln, "live", m.loc) if (ln := m.get("live")) is not None else False
     dnode = m.get("default")
     if dnode is None:
         raise SpecError(key.loc, f"parameter '{name}' needs a 'default'")
@@ -71,7 +72,7 @@ def param_decl(ctx: Context, name: str, key: Scalar, node: Node, index: int) -> 
             raise SpecError(dnode.loc, f"default '{default}' is not one of {members}")
         ctx.params[name] = ir.Param(
             name, index, Ty.ENUM, float(members.index(default)), 0, len(members) - 1,
-            DIMENSIONLESS, tuple(members), doc(m), key.loc,
+            DIMENSIONLESS, tuple(members), doc(m), key.loc, live,
         )
         return
     tnode = m.get("type")
@@ -80,7 +81,7 @@ def param_decl(ctx: Context, name: str, key: Scalar, node: Node, index: int) -> 
         if not isinstance(d.value, bool):
             raise SpecError(d.loc, "a bool parameter's default must be true or false")
         ctx.params[name] = ir.Param(
-            name, index, Ty.BOOL, float(d.value), 0, 1, DIMENSIONLESS, (), doc(m), key.loc
+            name, index, Ty.BOOL, float(d.value), 0, 1, DIMENSIONLESS, (), doc(m), key.loc, live
         )
         return
     if tnode is not None and text(tnode, "type", m.loc) != "real":
@@ -91,7 +92,7 @@ def param_decl(ctx: Context, name: str, key: Scalar, node: Node, index: int) -> 
     if not (rng[0] <= default_v <= rng[1]):
         raise SpecError(dnode.loc, f"default {default_v:g} is outside the range [{rng[0]:g}, {rng[1]:g}]")
     ctx.params[name] = ir.Param(
-        name, index, Ty.REAL, default_v, rng[0], rng[1], unit_of(m, m.loc), (), doc(m), key.loc
+        name, index, Ty.REAL, default_v, rng[0], rng[1], unit_of(m, m.loc), (), doc(m), key.loc, live
     )
 
 

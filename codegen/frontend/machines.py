@@ -14,7 +14,7 @@ from .checking import Typed
 from .context import ALL, Context, Scope
 from .declarations import duration
 from .expressions import bool_expr, real_expr
-from .nodes import check_keys, doc, ident, number, scalar, text, want_map
+from .nodes import check_keys, doc, flag, ident, number, text, want_map
 
 
 def machines(ctx: Context, section: Map) -> None:
@@ -199,10 +199,7 @@ def transition(ctx: Context, mach: ir.Machine, item: Node, node: Seq, order: lis
     after = duration(ctx, a, tm.loc) if (a := tm.get("after_ms")) is not None else None
     urgent = False
     if (u := tm.get("urgent")) is not None:
-        us = scalar(u, "urgent", tm.loc)
-        if not isinstance(us.value, bool):
-            raise SpecError(us.loc, "urgent must be true or false")
-        urgent = us.value
+        urgent = flag(u, "urgent", tm.loc)
     for src in srcs:
         st = mach.states[src]
         wait = after

@@ -77,6 +77,14 @@ def _in_range(v: float, real: str) -> bool:
     return not math.isinf(v) and finite_in(real, v)
 
 
+def flag(node: Node | None, what: str, loc: Loc) -> bool:
+    """A YAML boolean (`true` / `false`)."""
+    s = scalar(node, what, loc)
+    if not isinstance(s.value, bool):
+        raise SpecError(s.loc, f"{what} must be true or false")
+    return s.value
+
+
 def text(node: Node | None, what: str, loc: Loc) -> str:
     s = scalar(node, what, loc)
     if isinstance(s.value, bool):

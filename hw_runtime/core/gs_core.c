@@ -105,9 +105,13 @@ static size_t apply_params(gs_core *c, gs_frame *frames, size_t cap)
 {
     size_t i;
     size_t n = 0;
+    /* torque is enabled when the inputs the last step ran on hold the enable (fresh and true);
+     * before the first tick c->in is all zero: disabled */
+    bool enabled = gs_spec_enable_held(&c->in);
     for (i = 0; i < c->queued; i++) {
         const gs_param_request *r = &c->queue[i];
-        int rc = gs_set_param(&c->params, r->index, r->value);
+        /* only a live parameter changes while enabled: the others re-shape the gait mid-stride */
+        int rc = (enabled && gs_spec_param_locked(r->index)) ? GS_ELOCKED : gs_set_param(&c->params, r->index, r->value);
         if (rc == GS_OK) {
             c->n.params_applied++;
         } else {

@@ -21,7 +21,9 @@
  *  - a latched fault clears only when the operator's enable input is seen released (valid and
  *    false): torque resumes after an explicit re-enable, as the step's own fault state needs;
  *  - parameters are applied only between steps through the generated setter, each acked with
- *    the setter's result code; a refused value is never applied;
+ *    the setter's result code; a refused value is never applied. While torque is enabled (the
+ *    enable input fresh and true in the inputs the last step ran on) a parameter the spec does
+ *    not mark `live` is refused with GS_ELOCKED without calling the setter;
  *  - the heartbeat and status go out every tick; on shutdown gs_core_safe gives the zero-torque
  *    commands, a status with the SHUTDOWN bit and the drives' stop frames.
  *
@@ -54,7 +56,7 @@ typedef struct {
     uint64_t bad_len;        /* wrong DLC for a known id: dropped, a BAD_FRAME fault */
     uint64_t own;            /* frames this controller sends (echoes): ignored */
     uint64_t params_applied;
-    uint64_t params_refused; /* the setter said no (range, unknown index), or the queue was full */
+    uint64_t params_refused; /* the setter said no (range, unknown index), locked, or the queue was full */
     uint64_t faults;         /* supervisor fault bits raised (each raise counted once) */
     uint64_t overruns;
     uint64_t ticks_safe;     /* ticks whose outputs were forced to the safe values */

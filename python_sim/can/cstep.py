@@ -29,6 +29,7 @@ def _decls(spec: ir.Spec) -> list[str]:
         f"size_t {n}_host_size(void);",
         f"void {n}_host_init(void *h);",
         f"int {n}_host_set_param(void *h, int32_t id, double value);",
+        f"double {n}_host_param_value(void *h, int32_t id, double otherwise);",
         f"void {n}_host_step(void *h, const {r} *values, const uint32_t *ages, {r} *outputs, uint8_t *states, "
         "uint32_t *violated);",
     ]
@@ -45,7 +46,11 @@ def host_driver_source(spec: ir.Spec) -> str:
              f"    {n}_params_init(&x->p);", f"    {n}_init(&x->s);", "}", "",
              f"int {n}_host_set_param(void *h, int32_t id, double value)", "{",
              f"    return {n}_set_param(&(({n}_host *)h)->p, ({n}_param_id)id, value);", "}", "",
-             _decls(spec)[3][:-1], "{", f"    {n}_host *x = ({n}_host *)h;", f"    {n}_inputs in;",
+             _decls(spec)[3][:-1] + " /* parameter `id`'s value in effect */", "{",
+             f"    const {n}_params *p = &(({n}_host *)h)->p;", "    switch (id) {",
+             *[f"    case {q.index}: return (double)p->{q.name};" for q in spec.params],
+             "    default: (void)p; return otherwise;", "    }", "}", "",
+             _decls(spec)[4][:-1], "{", f"    {n}_host *x = ({n}_host *)h;", f"    {n}_inputs in;",
              f"    {n}_outputs o;"]
     if not spec.inputs:
         lines += ["    (void)values;", "    (void)ages;", "    in.unused__ = 0u;"]
@@ -83,6 +88,7 @@ class CStep:
         self.block = self.ffi.new("uint8_t[]", int(self._size))
         self._init = getattr(self.lib, f"{n}_host_init")
         self._set = getattr(self.lib, f"{n}_host_set_param")
+        self._value = getattr(self.lib, f"{n}_host_param_value")
         self._step = getattr(self.lib, f"{n}_host_step")
         real = np.float32 if spec.real == "float32" else np.float64
         self.values = np.zeros(max(sum(i.width for i in spec.inputs), 1), real)
@@ -105,6 +111,10 @@ class CStep:
     def set_param(self, index: int, value: float) -> int:
         """The generated setter's result code (0 ok, -1 unknown, -2 out of range: unchanged)."""
         return int(self._set(self.block, int(index), float(value)))
+
+    def param_value(self, index: int, otherwise: float) -> float:
+        """Parameter `index`'s value in effect (`otherwise` for an index the spec does not have)."""
+        return float(self._value(self.block, int(index), float(otherwise)))
 
     def step(self) -> None:
         """One tick from `self.values` / `self.ages` into `self.outputs` / `self.states`."""

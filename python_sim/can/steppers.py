@@ -1,6 +1,7 @@
 """The two controllers the supervisor can drive: the compiled C (host runtime) and the Python
 reference model (replay). Both take the inputs as the CAN side holds them (values by name,
-ages in ms) and a parameter request as (spec index, value), answering with the setter's code."""
+ages in ms) and a parameter request as (spec index, value), answering with the setter's code; each
+gives a parameter's value in effect, which the acknowledge carries."""
 
 from __future__ import annotations
 
@@ -34,6 +35,9 @@ class CStepper:
 
     def set_param(self, index: int, value: float) -> int:
         return self.c.set_param(index, value)
+
+    def param_value(self, index: int, otherwise: float) -> float:
+        return self.c.param_value(index, otherwise)
 
     def snapshot(self) -> Any:
         return bytes(self.c.ffi.buffer(self.c.block))
@@ -86,6 +90,11 @@ class ModelStepper:
         except ValueError:
             return ERANGE
         return OK
+
+    def param_value(self, index: int, otherwise: float) -> float:
+        if not 0 <= index < len(self.spec.params):
+            return otherwise
+        return float(getattr(self.p, self.spec.params[index].name))
 
     def step(self, values: dict[str, Any], ages: dict[str, int]) -> tuple[dict[str, float], dict[str, int]]:
         inp: dict[str, Any] = {}

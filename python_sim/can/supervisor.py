@@ -3,7 +3,9 @@ what the lab host runtime runs around the compiled step and what the replay runs
 Python model, so that both send the commands the C runtime sends.
 
 One tick: queued parameter requests applied through the setter, each acknowledged with its
-result code; the step; every output saturated to its spec range (NaN -> its safe value); a
+result code and the value in effect afterwards (while torque is enabled, the enable input fresh
+and true in the inputs of the last step, a parameter the spec does not mark `live` is refused
+with ELOCKED, never applied); the step; every output saturated to its spec range (NaN -> its safe value); a
 latched fault clears when the enable input is seen released (fresh and false); faults raised
 since the last tick (wrong DLC, overrun, lost transport) latch; while a fault is latched the
 outputs are the safe values (zero torque). The status carries the latched bits, STEP_FAULT when
@@ -18,16 +20,18 @@ from dataclasses import dataclass, field, replace
 from typing import Any, Protocol
 
 from gaitspec import ir
-from gaitspec.can.codec import FAULT_BITS
+from gaitspec.can.codec import FAULT_BITS, PARAM_ELOCKED, PARAM_ERANGE, PARAM_EUNKNOWN, PARAM_OK
 
 PARAM_QUEUE = 16  # requests kept between two ticks (GS_CORE_PARAM_QUEUE)
-OK, EUNKNOWN, ERANGE = 0, -1, -2
+OK, EUNKNOWN, ERANGE, ELOCKED = PARAM_OK, PARAM_EUNKNOWN, PARAM_ERANGE, PARAM_ELOCKED
 
 
 class Stepper(Protocol):
     """A controller the supervisor drives: the compiled C or the Python model."""
 
     def set_param(self, index: int, value: float) -> int: ...
+
+    def param_value(self, index: int, otherwise: float) -> float: ...
 
     def snapshot(self) -> Any: ...
 
@@ -62,7 +66,7 @@ class TickResult:
     outputs: dict[str, float]
     states: dict[str, int]
     status: tuple[int, int, int]  # (gait state, fault bits, tick)
-    acks: list[tuple[int, int, float]]  # (index, result code, value) per request applied
+    acks: list[tuple[int, int, float]]  # (index, result code, value in effect) per request
 
 
 @dataclass
@@ -76,6 +80,7 @@ class Supervisor:
     pending: int = 0
     seen: int = 0
     refused_since_tick: bool = False
+    enabled: bool = False  # the enable input fresh and true in the inputs of the last step
     queue: list[tuple[int, float]] = field(default_factory=list)
     n: Counters = field(default_factory=Counters)
     last_states: dict[str, int] = field(default_factory=dict)
@@ -95,12 +100,17 @@ class Supervisor:
             self.n.params_refused += 1
             self.refused_since_tick = True
 
-    def _enable_released(self, values: dict[str, Any], ages: dict[str, int]) -> bool:
+    def _enable_seen(self, values: dict[str, Any], ages: dict[str, int], held: bool) -> bool:
+        """The enable input is fresh and held (or released, for held=False)."""
         en = next((i for i in self.spec.inputs if i.name == "enable" and i.kind is ir.Ty.BOOL), None)
         if en is None:
             return False
         v = values.get("enable")
-        return v is not None and ages.get("enable", 1 << 32) <= en.fresh_ms and not bool(v)
+        return v is not None and ages.get("enable", 1 << 32) <= en.fresh_ms and bool(v) == held
+
+    def _locked(self, index: int) -> bool:
+        """A parameter of the spec that is not live: refused while torque is enabled."""
+        return self.enabled and 0 <= index < len(self.spec.params) and not self.spec.params[index].live
 
     def _step_fault(self, states: dict[str, int]) -> bool:
         m = next((m for m in self.spec.machines if m.name == self.status_machine), None)
@@ -112,17 +122,18 @@ class Supervisor:
     def step(self, values: dict[str, Any], ages: dict[str, int]) -> TickResult:
         acks: list[tuple[int, int, float]] = []
         for index, value in self.queue:
-            rc = self.stepper.set_param(index, value)
+            rc = ELOCKED if self._locked(index) else self.stepper.set_param(index, value)
             if rc == OK:
                 self.n.params_applied += 1
             else:
                 self.n.params_refused += 1
                 self.refused_since_tick = True
-            acks.append((index, rc, value))
+            acks.append((index, rc, self.stepper.param_value(index, value)))
         self.queue.clear()
         raw, states = self.stepper.step(values, ages)
+        self.enabled = self._enable_seen(values, ages, held=True)
         outputs = {o.name: _clamp(raw[o.name], o) for o in self.spec.outputs}
-        if self.latched and self._enable_released(values, ages):
+        if self.latched and self._enable_seen(values, ages, held=False):
             self.latched = 0
         self.latched |= self.pending
         self.pending = 0
@@ -143,11 +154,12 @@ class Supervisor:
     def checkpoint(self) -> tuple[Any, ...]:
         """Everything a tick changes, to run it again (the replay does, when the runtime's port
         detected a fault the log cannot show)."""
-        return (self.tick, self.latched, self.pending, self.seen, self.refused_since_tick, list(self.queue),
-                dict(self.last_states), replace(self.n), self.stepper.snapshot())
+        return (self.tick, self.latched, self.pending, self.seen, self.refused_since_tick, self.enabled,
+                list(self.queue), dict(self.last_states), replace(self.n), self.stepper.snapshot())
 
     def restore(self, cp: tuple[Any, ...]) -> None:
-        (self.tick, self.latched, self.pending, self.seen, self.refused_since_tick, queue, states, n, snap) = cp
+        (self.tick, self.latched, self.pending, self.seen, self.refused_since_tick, self.enabled, queue, states, n,
+         snap) = cp
         self.queue, self.last_states, self.n = list(queue), dict(states), replace(n)
         self.stepper.restore(snap)
 

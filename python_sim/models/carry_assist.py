@@ -11,9 +11,9 @@ from typing import Any, Mapping
 
 import numpy as np
 
-GENERATOR_FORMAT = 2
+GENERATOR_FORMAT = 3
 SPEC_NAME = "carry_assist"
-SPEC_HASH = "94427e12794c81b4b8c9e22dc218a31dd5a3cc1f15166bcb9046f42aaaef9356"
+SPEC_HASH = "954a49c9f87edc25a5f7b4046866b5fbac0ef70d36361703d93ebb77309720ef"
 RATE_HZ = 100.0
 R = np.float32
 REAL = "float32"

@@ -189,6 +189,7 @@ class Header:
         w(f"#define {P}_OK 0")
         w(f"#define {P}_EUNKNOWN (-1) /* no such parameter */")
         w(f"#define {P}_ERANGE (-2) /* outside the declared range, or not an enum member index */")
+        w(f"#define {P}_ELOCKED (-3) /* not `live` and torque enabled: refused by the runtime, never the setter */")
         self._enums(out)
         if spec.ramped():
             w("/* A ramped output: a new target starts from the current value and is reached in n ticks. */")
@@ -267,4 +268,9 @@ class Header:
             w(f"    {names.param_const(p)} = {p.index},")
         w(f"    {names.P}_PARAM_COUNT = {len(self.spec.params)}")
         w(f"}} {names.n}_param_id;")
+        w()
+        live = [f"(unsigned)(id) == (unsigned){names.param_const(p)}" for p in self.spec.params if p.live]
+        w("/* Whether parameter `id` may change while torque is enabled (`live: true` in the spec). The others")
+        w(f" * change only while it is disabled; a runtime refuses them while enabled with {names.P}_ELOCKED. */")
+        w(f"#define {names.P}_LIVE_PARAM(id) ({' || '.join(live) if live else '(void)(id), 0'})")
         w()

@@ -61,7 +61,7 @@ class Names:
 
         for word in ("H", "GENERATOR_FORMAT", "SPEC_HASH", "SPEC_HASH32", "RATE_HZ", "N_INPUTS", "N_PARAMS",
                      "N_MACHINES", "N_OUTPUTS", "N_INVARIANTS", "CHECK_INVARIANTS", "OK", "EUNKNOWN", "ERANGE",
-                     "PARAM_COUNT"):
+                     "ELOCKED", "PARAM_COUNT", "LIVE_PARAM"):
             claim(f"{self.P}_{word}", "a generated macro", None)
         for word in ("inputs", "params", "state", "outputs", "real", "param_id", "ramp", "params_init", "set_param",
                      "init", "step"):
