@@ -63,11 +63,19 @@ gs_proto_result gs_socketcand_parse(int *state, const char *channel, const char 
     char buf[GS_PROTO_MSG_MAX + 1u];
     char *tok[MAX_TOKENS];
     size_t ntok = 0;
+    size_t i;
     char *p;
     reply->len = 0;
     reply->text[0] = '\0';
     if (n < 3 || n > GS_PROTO_MSG_MAX || msg[0] != '<' || msg[n - 1] != '>') {
         return GS_PROTO_REFUSED;
+    }
+    for (i = 0; i < n; i++) {
+        /* printable text only: a NUL would end the tokens early, and the message would be
+         * taken with what follows the NUL unread */
+        if ((unsigned char)msg[i] < 0x20u || (unsigned char)msg[i] > 0x7Eu) {
+            return GS_PROTO_REFUSED;
+        }
     }
     memcpy(buf, msg + 1, n - 2);
     buf[n - 2] = '\0';
@@ -79,7 +87,7 @@ gs_proto_result gs_socketcand_parse(int *state, const char *channel, const char 
             break;
         }
         if (ntok == MAX_TOKENS) {
-            return GS_PROTO_REFUSED;
+            break; /* more tokens than any message has: no command matches, a send has too many */
         }
         tok[ntok++] = p;
         while (*p != ' ' && *p != '\0') {
