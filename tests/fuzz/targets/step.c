@@ -12,7 +12,9 @@
  *   2  hip velocities: 2 signed bytes, 8 deg/s steps
  *   3  EMG: 1 byte, 0..1.275 (above 1 is out of range)
  *   4  enable: 1 byte, bit 0 the value; bit 1 makes the enable frame stale, bit 2 fresh again
- *   5  an age: 1 byte input (mod 6), 1 byte age in ms (255: never received)
+ *   5  an age: 1 byte input (mod 8), 1 byte age in ms (255: never received); inputs 6 and 7
+ *      instead overwrite a leg's or the gait machine's state byte with the second byte (a
+ *      corrupted state: the step's defensive default must take it to a state of the machine)
  *   6  a raw value: 1 byte field (mod 19: 16 FSRs, 2 hips, EMG), 4 bytes float (NaN, inf, huge)
  *   7  a parameter through the setter: 1 byte index (mod 24: 20..23 are unknown), 1 byte
  *      encoding, then its value bytes (see set_param below)
@@ -96,7 +98,8 @@ static const double hi[CARRY_ASSIST_N_PARAMS] = {2, 40, 1, 1, 1, 1, 1000, 1000, 
 /* A parameter request: encoding (mod 8) 0 a raw float, 1 a raw double, 2 a member index or small
  * integer (a byte), 3 a point of the range (a byte: 0 is lo, 255 hi), 4 a special value (NaN,
  * +inf, -inf, -0, 1e300, a denormal, just above hi, just below lo), 5..7 a point of the range
- * (the common case: a valid value, as 3). */
+ * (the common case: a valid value, as 3); 6 and 7 the float setter, with a raw float (6) or a
+ * point of the range (7). */
 static void set_param(reader *r, carry_assist_params *p)
 {
     static const double special[8] = {0.0, 0.0, 0.0, -0.0, 1e300, 1e-310, 0.0, 0.0};
@@ -133,12 +136,21 @@ static void set_param(reader *r, carry_assist_params *p)
         }
         break;
     }
+    case 6:
+    case 7:
+        v = 0.0; /* read below, as a float */
+        break;
     default:
         v = lo[k] + (hi[k] - lo[k]) * (double)next(r) / 255.0;
         break;
     }
     memcpy(&before, p, sizeof before);
-    rc = carry_assist_set_param(p, (carry_assist_param_id)raw_id, v);
+    if (enc >= 6u) {
+        v = (double)(enc == 6u ? next_float(r) : (float)(lo[k] + (hi[k] - lo[k]) * (double)next(r) / 255.0));
+        rc = carry_assist_set_param_f(p, (carry_assist_param_id)raw_id, (float)v);
+    } else {
+        rc = carry_assist_set_param(p, (carry_assist_param_id)raw_id, v);
+    }
     CHECK(rc == CARRY_ASSIST_OK || rc == CARRY_ASSIST_ERANGE || rc == CARRY_ASSIST_EUNKNOWN);
     if (rc != CARRY_ASSIST_OK) {
         CHECK(memcmp(&before, p, sizeof before) == 0); /* a refused value changes nothing */
@@ -188,6 +200,11 @@ static void check_tick(const carry_assist_state *s, const carry_assist_params *p
     CHECK(o->tau_l >= 0.0f && o->tau_l <= p->k_myo && o->tau_r >= 0.0f && o->tau_r <= p->k_myo);
     CHECK(s->leg_l <= CARRY_ASSIST_LEG_L_SWING && s->leg_r <= CARRY_ASSIST_LEG_R_SWING);
     CHECK(s->gait <= CARRY_ASSIST_GAIT_FAULT);
+    CHECK(carry_assist_gait_state_name(s->gait)[0] != '?');
+    CHECK(carry_assist_leg_l_state_name(s->leg_l)[0] != '?' && carry_assist_leg_r_state_name(s->leg_r)[0] != '?');
+    if (gait_before > CARRY_ASSIST_GAIT_FAULT) {
+        CHECK(s->gait == CARRY_ASSIST_GAIT_FAULT); /* a corrupted state is a fault */
+    }
     if (!sensors_ok(p, in)) {
         CHECK(s->gait == CARRY_ASSIST_GAIT_FAULT); /* fault_bound_ms: at once */
     }
@@ -253,12 +270,19 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
             break;
         }
         case 5: {
-            const uint8_t which = (uint8_t)(next(&r) % 6u);
+            const uint8_t which = (uint8_t)(next(&r) % 8u);
             const uint8_t a = next(&r);
             const uint32_t age = a == 255u ? UINT32_MAX : a;
             uint32_t *ages[6] = {&in.fsr_l_age_ms, &in.fsr_r_age_ms, &in.hip_vel_l_age_ms, &in.hip_vel_r_age_ms,
                                  &in.emg_age_ms, &in.enable_age_ms};
-            *ages[which] = age;
+            if (which < 6u) {
+                *ages[which] = age;
+            } else if (which == 6u) {
+                s.leg_l = a; /* fuzz-reach: corrupted_leg */
+                s.leg_r = (uint8_t)(a >> 1);
+            } else {
+                s.gait = a; /* fuzz-reach: corrupted_gait */
+            }
             break;
         }
         case 6: {
