@@ -18,7 +18,11 @@ What it reports, and the bounds it checks (exit status 1 when one is not met):
 - deadline misses and the latency (newest sensor frame read to commands sent, per tick, from
   the log): reported, no bound, since a shared machine sets them;
 - resident memory (VmRSS) of the runtime after a 5 s warm-up and at the end, sampled every
-  second in between: growth at most 64 KiB; its open descriptors at both ends: the same.
+  second in between: its growth outside the static memory (the executable's text, data and bss,
+  from /proc/PID/smaps) at most 64 KiB at every sample, since the runtime allocates nothing
+  after start. Pages of the static buffers first touched later (a latency histogram bin never
+  reached before, a deeper output backlog) are VmRSS growth too, bounded by their fixed size:
+  reported beside it. Its open descriptors at both ends: the same.
 
     python -m gaitspec.bench.soak [--minutes M | --seconds S] [--json] [--rt-priority N]
 """
@@ -57,17 +61,42 @@ from .runtime_latency import BINDING_1KHZ, SPEC_1KHZ, exit_stat, start_runtime
 RECORDING = "gaitpdb_GaCo01_01.csv"
 WARMUP_S = 5.0  # memory and descriptors are first read this long after playback starts
 SAMPLE_EVERY_S = 1.0
-RSS_GROWTH_KIB = 64  # the bound on VmRSS growth: the runtime has no heap, so a page or two of slack
+RSS_GROWTH_KIB = 64  # the bound on VmRSS growth outside the static memory: nothing is allocated after start
 ENABLE_RELEASED_S = 0.5  # at the start of each loop of the recording
 NO_LATENCY = 4294967295  # latency_us of a tick that read no sensor frame
 
 
+def static_memory_kib(pid: int) -> tuple[int, int]:
+    """(resident, size) in KiB of a process's static memory: the mappings of its executable and
+    the anonymous one right after them, its bss (from /proc/PID/smaps)."""
+    exe = os.readlink(f"/proc/{pid}/exe")
+    resident = size = 0
+    end = -1  # where the executable's last mapping ended
+    counting = False
+    for line in Path(f"/proc/{pid}/smaps").read_text().splitlines():
+        head = line.split()
+        if "-" in head[0] and ":" not in head[0]:  # a mapping: "start-end perms offset dev inode [path]"
+            lo, hi = (int(x, 16) for x in head[0].split("-"))
+            path = head[5] if len(head) > 5 else ""
+            counting = path == exe or (path == "" and lo == end)
+            if path == exe:
+                end = hi
+            if counting:
+                size += (hi - lo) // 1024
+        elif counting and head[0] == "Rss:":
+            resident += int(head[1])
+    return resident, size
+
+
 @dataclass
 class Memory:
-    """The runtime's VmRSS and open descriptors, read from /proc while it runs."""
+    """The runtime's VmRSS, the part of it that is its static memory, and its open descriptors,
+    read from /proc while it runs."""
 
     pid: int
     rss_kib: list[int] = field(default_factory=list)
+    static_kib: list[int] = field(default_factory=list)
+    static_size_kib: int = 0
     fds: list[int] = field(default_factory=list)
 
     def sample(self) -> None:
@@ -76,6 +105,8 @@ class Memory:
         if not rss:  # exited, not yet reaped
             raise ProcessLookupError(f"process {self.pid} has exited")
         self.rss_kib.append(int(rss[0].split()[1]))
+        resident, self.static_size_kib = static_memory_kib(self.pid)
+        self.static_kib.append(resident)
         self.fds.append(len(os.listdir(f"/proc/{self.pid}/fd")))
 
 
@@ -100,7 +131,9 @@ class SoakResult:
     deadline_misses: int
     faults: str
     latency_us: np.ndarray  # per tick that read a sensor frame
-    rss_kib: list[int]
+    rss_kib: list[int]  # VmRSS at each sample
+    static_kib: list[int]  # of it, the static memory's (its pages are taken as first touched)
+    static_size_kib: int  # the static memory in all: text, data, bss
     fds: list[int]
     playback_timing: str
     playback_error: str = ""
@@ -116,6 +149,18 @@ class SoakResult:
     @property
     def rss_growth_kib(self) -> int:
         return self.rss_kib[-1] - self.rss_kib[0]
+
+    @property
+    def static_growth_kib(self) -> int:
+        return self.static_kib[-1] - self.static_kib[0]
+
+    def dynamic_growth_kib(self, at: int = -1) -> int:
+        """VmRSS growth outside the static memory (heap, stack, mappings) by sample `at`."""
+        return (self.rss_kib[at] - self.static_kib[at]) - (self.rss_kib[0] - self.static_kib[0])
+
+    @property
+    def dynamic_growth_max_kib(self) -> int:
+        return max(self.dynamic_growth_kib(i) for i in range(len(self.rss_kib)))
 
     @property
     def every_tick_logged(self) -> bool:
@@ -227,7 +272,8 @@ def run_soak(seconds: float, rt_priority: int = 0, work_dir: Path | None = None)
         pb_frames_received=pb_received + after, exit_status=status, ticks=exit_stat(out, "ticks"),
         ticks_logged=len(df), ticks_numbered=bool((tick == np.arange(len(tick))).all()), periods=periods, misses_after_bound=after,
         deadline_misses=exit_stat(out, "deadline misses"), faults=faults,
-        latency_us=lat[lat != NO_LATENCY].astype(np.float64), rss_kib=mem.rss_kib or [-1], fds=mem.fds or [-1],
+        latency_us=lat[lat != NO_LATENCY].astype(np.float64), rss_kib=mem.rss_kib or [-1],
+        static_kib=mem.static_kib or [-1], static_size_kib=mem.static_size_kib, fds=mem.fds or [-1],
         playback_timing=result.lateness if result else "-", playback_error=error)
 
 
@@ -238,6 +284,7 @@ def figures(r: SoakResult) -> list[Figure]:
     sched = f"SCHED_FIFO priority {r.rt_priority}" if r.rt_priority else "the default scheduler"
     zero = "0"
     rss_note = f"sampled every {SAMPLE_EVERY_S:g} s from {WARMUP_S:g} s: max {max(r.rss_kib)} KiB"
+    measured = r.rss_kib[0] >= 0
 
     def exactly(value: float, want: float) -> bool:
         return value == want
@@ -268,8 +315,12 @@ def figures(r: SoakResult) -> list[Figure]:
         Figure("soak.rss_start_kib", f"runtime VmRSS after {WARMUP_S:g} s", float(r.rss_kib[0]), "KiB"),
         Figure("soak.rss_end_kib", "runtime VmRSS at the end", float(r.rss_kib[-1]), "KiB", note=rss_note),
         Figure("soak.rss_growth_kib", "runtime VmRSS growth, end - start", float(r.rss_growth_kib), "KiB",
-               f"<= {RSS_GROWTH_KIB} KiB", at_most(float(r.rss_growth_kib), RSS_GROWTH_KIB)
-               if r.rss_kib[0] >= 0 else False),
+               note=f"of which {r.static_growth_kib} KiB of its static memory first touched (text, data and bss, "
+               f"{r.static_size_kib} KiB in all: latency histograms, frame ring, output buffers)"),
+        Figure("soak.rss_growth_dynamic_kib", "runtime VmRSS growth outside its static memory (heap, stack, maps)",
+               float(r.dynamic_growth_kib()), "KiB", f"<= {RSS_GROWTH_KIB} KiB",
+               at_most(float(r.dynamic_growth_max_kib), RSS_GROWTH_KIB) if measured else False,
+               f"at most {r.dynamic_growth_max_kib} KiB at any sample"),
         Figure("soak.fds_start", f"runtime open descriptors after {WARMUP_S:g} s", float(r.fds[0]), "fds"),
         Figure("soak.fds_end", "runtime open descriptors at the end", float(r.fds[-1]), "fds", "= start",
                exactly(r.fds[-1], r.fds[0]) and r.fds[0] >= 0, f"{min(r.fds)}-{max(r.fds)} over the samples"),

@@ -34,8 +34,11 @@ def test_soak_loses_nothing_and_does_not_grow(tmp_path: Path) -> None:
     # than the runtime sent, and lost none of those owed to it (above)
     assert 0 < r.pb_frames_received <= r.rt_frames_sent
     assert r.exit_status == 0 and r.crashes == 0 and not r.playback_error
-    assert r.rss_kib[0] > 0 and r.rss_growth_kib <= RSS_GROWTH_KIB
-    assert max(r.rss_kib) - r.rss_kib[0] <= RSS_GROWTH_KIB  # at every sample, not only at the end
+    # memory: nothing grows but the static buffers' pages first touched (bounded by their size)
+    assert r.rss_kib[0] > 0 and 0 < r.static_kib[0] <= r.static_size_kib
+    assert r.dynamic_growth_kib() <= RSS_GROWTH_KIB and r.dynamic_growth_max_kib <= RSS_GROWTH_KIB
+    assert r.rss_growth_kib <= RSS_GROWTH_KIB + r.static_growth_kib
+    assert max(r.static_kib) <= r.static_size_kib
     assert len(r.rss_kib) >= SECONDS - 7  # sampled every second after the warm-up
     assert r.fds[0] > 0 and set(r.fds) == {r.fds[0]}
     assert r.ticks_logged == r.ticks and r.ticks_numbered and r.every_tick_logged
