@@ -18,14 +18,18 @@ import pytest
 import yaml
 
 from gaitspec import ir
+from gaitspec.backends import firmware_build as fb
 from gaitspec.backends.c_model import generate_c
 from gaitspec.can import CanBinding, CanStatus, load_can_binding
 from gaitspec.can.codec import PARAM_ELOCKED, PARAM_ERANGE, PARAM_EUNKNOWN, PARAM_OK
 from gaitspec.cli import main
 from gaitspec.frontend import load_spec
 from gaitspec.sim.can.inputs import InputTable
+from gaitspec.sim.can.schedule import SyncSchedule
 from gaitspec.sim.can.steppers import CStepper, ModelStepper
 from gaitspec.sim.can.supervisor import Stepper, Supervisor, fault_bits, fault_names
+from gaitspec.sim.native import firmware_run as fr
+from gaitspec.sim.traces.tracefile import bundled_recording, load_trace
 
 from .conftest import DEFAULT_SPEC, ROOT, spec_from
 from .runtime_peer import FAULT, ModelPeer, RtPeer, build_rt, run_compared, walk
@@ -164,6 +168,34 @@ def test_runtime_stale_enable_does_not_lock(rt: RtPeer, binding: CanBinding) -> 
         rt.tick([f for f in binding.encode_inputs(walk(k), k) if binding.decode_frame(*f).kind != "enable"])
     t = rt.tick([*silent, binding.encode_param_set("debounce_ms", 80.0)])
     assert t.acks == [(binding.param_index("debounce_ms"), PARAM_OK, 80.0)]
+
+
+def test_firmware_core_locks_as_the_linux_runtime(rt_bin: Path, binding: CanBinding, tmp_path: Path,
+                                                  capsys: pytest.CaptureFixture[str]) -> None:
+    """The Cortex-M4F firmware links the same core: under QEMU, mid-walk, the same acks and every
+    frame equal to the Linux runtime's; its commands equal the Python model's (replay)."""
+    fb.require("arm-none-eabi-gcc", "qemu-system-arm")  # fails naming the package
+    spec = load_spec(DEFAULT_SPEC)
+    board = "mps2-an386"
+    assert main(["firmware", str(DEFAULT_SPEC), "--target", board, "--can", str(BINDING), "-o", str(tmp_path)]) == 0
+    capsys.readouterr()
+    trace = load_trace(spec, bundled_recording("gaitpdb_GaCo01_01.csv")).slice(0, 300)
+    at = 200
+    inject = {at: [binding.encode_param_set("fsr_on", 150.0), binding.encode_param_set("k_myo", 15.0)]}
+    ticks = list(SyncSchedule(spec, binding, trace).ticks(inject=inject))
+    run = fr.run_qemu(tmp_path / f"{spec.name}.elf", fb.TARGETS[board], ticks)
+    assert run.status == 0, (run.status_text, run.stdout)
+    log = fr.by_tick(run.records, binding)
+    ack_id = int(binding.param_ack.message.frame_id)
+    before = [binding.decode_frame(*f) for f in log.ticks[at - 1]]
+    assert any(d.kind == "status" and d.status is not None and d.status.gait_state in (1, 2, 3) for d in before)
+    acks = [binding.decode_param_ack(data) for fid, data in log.ticks[at] if fid == ack_id]
+    idx = {p.name: p.index for p in spec.params}
+    assert acks == [(idx["fsr_on"], PARAM_ELOCKED, 110.0), (idx["k_myo"], PARAM_OK, 15.0)]
+    res = fr.compare_with_model(spec, binding, run)
+    assert res.ticks == trace.ticks and res.first is None, str(res.first)
+    diff = fr.first_frame_difference(log, fr.run_linux_sync(rt_bin, binding, ticks))
+    assert diff is None, diff
 
 
 # ---------------------------------------------------------------- the Python supervisor
