@@ -121,7 +121,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         bus.shutdown()
     for line in result.lines():
         print(line)
-    return 0
+    return 1 if result.transport_failed else 0
 
 
 def cmd_replay(args: argparse.Namespace) -> int:

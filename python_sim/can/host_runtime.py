@@ -47,6 +47,7 @@ class HostResult:
     faults_seen: list[str] = field(default_factory=list)
     params_applied: int = 0
     params_refused: int = 0
+    transport_failed: bool = False  # a receive error ended the run (gaitspec-rt exits 1 then too)
 
     def lines(self) -> list[str]:
         return [f"ticks: {self.ticks}", f"frames received: {self.received}", f"frames sent: {self.sent}",
@@ -156,6 +157,7 @@ class HostRuntime:
             pass
         finally:
             self.safe_state()
+        self.result.transport_failed = self._broken
         self.result.faults_seen = fault_names(self.sup.seen)
         self.result.params_applied = self.sup.n.params_applied
         self.result.params_refused = self.sup.n.params_refused
