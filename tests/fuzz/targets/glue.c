@@ -122,6 +122,7 @@ typedef struct {
     gs_core c;
     uint32_t now;
     uint64_t bad_before;      /* bad_len at the last tick */
+    bool after_fault;         /* a supervisor fault latched, the enable not pressed since */
     size_t queued_at_rx;      /* requests queued since the last tick */
 } harness;
 
@@ -240,6 +241,23 @@ static void check_tick(harness *h, const gs_frame *out, size_t n, size_t queued,
         CHECK(gs_spec_enable_released(&c->in)); /* fuzz-reach: supervisor_rearmed */
     }
     h->bad_before = k->bad_len;
+#if defined(FUZZ_REARM)
+    {
+        /* After a latched fault, torque only once the operator presses the enable again. An
+         * open finding (docs/robustness.md): releasing the enable clears the latch, and the
+         * step, still ramped up, ramps down in disabled as torque; built only with -DFUZZ_REARM. */
+        const bool pressed = c->in.enable_age_ms <= 100u && c->in.enable;
+        if (h->after_fault && !pressed) {
+            CHECK(c->out.tau_l == 0.0f && c->out.tau_r == 0.0f);
+        }
+        if (pressed && c->latched == 0u) {
+            h->after_fault = false;
+        }
+        if (c->latched != 0u) {
+            h->after_fault = true;
+        }
+    }
+#endif
     /* every frame counted once, by kind; parameter frames as applied or refused */
     CHECK(k->frames == k->inputs + k->syncs + k->unknown + k->bad_len + k->own + k->params_applied
                            + k->params_refused);
