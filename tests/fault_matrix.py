@@ -214,6 +214,13 @@ ROWS: list[Row] = [
         "the run ends with exit status 1", "recv_error", bits=(SHUTDOWN,), only=("host",),
         not_run="no receive error a client can cause (a lost client is the row above); a socket or device error "
                 "ends gaitspec-rt the same way, with exit status 1"),
+    Row("sync_overrun", "tick overrun in SYNC mode (the runtime a tick behind the bus)",
+        "gaitspec-rt stopped (SIGSTOP) while 3 ticks' frames and SYNCs arrive, then SIGCONT",
+        "the first queued SYNC runs its tick as usual; each SYNC already read before the last tick's frames "
+        "went out is a deadline miss: OVERRUN latched, zero torque from that tick; cleared when the enable is "
+        "released", "sync_overrun", bound=("tick",), bits=(OVERRUN,), only=("c",),
+        not_run="not detected (a gap): the host runtime's SYNC mode has no deadline-miss rule, since python-can "
+                "gives no arrival time on the runtime's clock; its timer mode detects overruns (next row)"),
     Row("tick_overrun", "tick overrun", "C: timer mode, SIGSTOP for 60 ms then SIGCONT; host: timer mode, the step "
         "stalls 35 ms in one tick", "OVERRUN latched, a deadline miss counted, zero torque from the next tick; "
         "cleared when the enable is released", "overrun", bound=("tick",), bits=(OVERRUN,), deterministic=False),

@@ -513,13 +513,45 @@ def run_recv_error(r: Runner, row: fm.Row) -> fm.Measured:
     return fm.Measured(0, note="no tick after the error")
 
 
+def run_sync_overrun(r: Runner, row: fm.Row) -> fm.Measured:
+    n_ticks = 3
+    k0 = r.peer.k
+    sent = []
+    r.peer.proc.p.send_signal(signal.SIGSTOP)
+    try:
+        for _ in range(n_ticks):
+            fr = r.frames()
+            r.model.saw(fr, r.peer.k)
+            r.peer.send([*fr, r.b.encode_sync()])
+            sent.append(r.peer.k)
+            r.peer.k += 1
+        time.sleep(0.05)  # all of it waits in the socket
+    finally:
+        r.peer.proc.p.send_signal(signal.SIGCONT)
+    msgs = r.peer.recv_frames(lambda got: sum(r.b.decode_frame(m.arbitration_id, bytes(m.data)).kind == "status"
+                                              for m in got) == n_ticks)
+    ticks, group = [], []
+    for m in msgs:  # a tick's commands come before its status
+        group.append(m)
+        if r.b.decode_frame(m.arbitration_id, bytes(m.data)).kind == "status":
+            k = sent[len(ticks)]
+            outs, states = r.model.step(k)
+            ticks.append(r.check(k, r.peer.decode(group), outs, states))
+            group = []
+    assert not ticks[0].bits & FAULT["OVERRUN"]  # the tick the SYNC was due for, late but not behind
+    n = reaction(ticks, k0, mask(row.bits), None)
+    assert n <= fm.bound_ticks(row, r.spec)
+    hold_then_recover(r, row)
+    return sync_measured(r, n)
+
+
 ScenarioFn = Callable[[Runner, fm.Row], fm.Measured]
 SCENARIOS: dict[str, ScenarioFn] = {
     "stop": run_stop, "late": run_late, "duplicate": run_duplicate, "reorder_tick": run_reorder_tick,
     "reorder_ticks": run_reorder_ticks, "extra_frame": run_extra_frame, "unknown_ids": run_unknown_ids,
     "values": run_values, "param": run_param, "nan": run_nan, "enable_stale": run_enable_stale,
     "enable_at_start": run_enable_at_start, "enable_stale_latch": run_enable_stale_latch, "transport": run_transport,
-    "recv_error": run_recv_error,
+    "recv_error": run_recv_error, "sync_overrun": run_sync_overrun,
 }
 
 
