@@ -6,7 +6,9 @@ fuzzers' reproducers) is refused with the protocol's error reply and no frame.""
 
 from __future__ import annotations
 
+import socket
 import subprocess
+import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -19,7 +21,7 @@ from can.interfaces.socketcand.socketcand import (
     convert_can_message_to_ascii_message,
 )
 
-from .runtime_procs import C_TESTS, compile_with_linux_port
+from .runtime_procs import C_TESTS, Proc, compile_with_linux_port
 
 REFUSED, DONE, FRAME = -1, 0, 1
 GREETED, OPEN, RAW = 0, 1, 2
@@ -240,3 +242,24 @@ def test_slcan_commands_and_refusals(parser: Path) -> None:
     ]
     got = _run(parser, [("slcan", 1, x) for x in bad])
     assert [(p.result, p.state, p.reply, p.frame) for p in got] == [(REFUSED, 1, b"\a", None)] * len(bad)
+
+
+def test_slcan_overlong_line_is_answered_with_bel(tmp_path: Path) -> None:
+    """Fuzz finding (framing target, corpus framing/slcan_crlf_overlong): a line longer than any
+    SLCAN message was refused without the BEL every other refused line gets."""
+    echo = compile_with_linux_port(C_TESTS / "transport_echo.c", tmp_path / "transport_echo")
+    p = Proc([str(echo), "slcan", "0"])
+    try:
+        s = socket.create_connection(("127.0.0.1", p.port))
+        s.settimeout(3.0)
+        s.sendall(b"O\r")
+        s.sendall(b"T" * 300 + b"\rV\r")
+        want = b"\r\aV1013\r"
+        data = b""
+        end = time.monotonic() + 3
+        while len(data) < len(want) and time.monotonic() < end:
+            data += s.recv(64)
+        s.close()
+        assert data == want
+    finally:
+        p.kill()

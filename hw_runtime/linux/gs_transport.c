@@ -388,6 +388,9 @@ static void feed(gs_transport *t, gs_conn *c, const char *buf, size_t n)
             c->skipping = !end;
             t->stats.malformed++;
             t->events |= GS_TR_EVENT_MALFORMED;
+            if (!scd && !gs_tr_queue(t, c, "\a", 1)) {
+                t->stats.dropped++; /* SLCAN answers every refused line with BEL, this one too */
+            }
             continue;
         }
         c->in[c->in_len++] = ch;

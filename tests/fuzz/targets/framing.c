@@ -1,4 +1,6 @@
 /* fuzz-sources: runtime/linux/gs_transport.c runtime/linux/gs_socketcand.c runtime/linux/gs_slcan.c runtime/linux/gs_socketcan.c */
+/* fuzz-coverage: runtime/linux/gs_transport.c */
+/* fuzz-options: -max_len=4096 */
 /* libFuzzer target: the transport's byte stream -> messages splitting (gs_transport.c), for
  * socketcand (`< ... >`) and SLCAN (lines ending in CR), through the real read path: the bytes
  * go into one end of a socket pair whose other end is a connection of a gs_transport, and
@@ -13,6 +15,7 @@
  *  - the stream fed whole and fed in chunks (messages cut anywhere) gives the same frames in the same order, the same malformed count and (unless
  *    a reply had to be dropped for a full output) the same replies byte for byte: splitting
  *    does not depend on how reads fall;
+ *  - SLCAN: as many BEL replies as lines refused (an over-long line included);
  *  - every frame taken has its id within 11 / 29 bits and a CAN / CAN FD length (socketcand:
  *    FD exactly above 8 bytes), and there are no more frames than message terminators;
  *  - after the stream, a terminator and one good message always give that frame last: no
@@ -248,11 +251,22 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
         CHECK(same_frame(&a->frames[i], &b->frames[i]));
     }
     CHECK(a->nframes + a->lost <= ends);
+    if (a->nframes > 0 && n > 255 && a->t.stats.malformed > 0) {
+        (void)0; /* fuzz-reach: frames_among_refused_long_input */
+    }
     CHECK(a->t.stats.malformed == b->t.stats.malformed);
     if (a->t.stats.dropped == 0 && b->t.stats.dropped == 0) {
         /* (a flood of commands read in one go can fill the connection's output, and its
          * replies are then dropped and counted: a defined reaction that depends on reads) */
         CHECK(a->nreply == b->nreply && memcmp(a->reply, b->reply, a->nreply) == 0);
+        if (slcan && a->nreply < MAX_REPLY) {
+            /* SLCAN answers every refused line with BEL, once (an over-long one too) */
+            size_t bels = 0;
+            for (i = 0; i < a->nreply; i++) {
+                bels += a->reply[i] == '\a';
+            }
+            CHECK(bels == a->t.stats.malformed);
+        }
     }
     CHECK(a->t.stats.rx_frames == a->nframes + a->lost);
 

@@ -1,4 +1,5 @@
 /* fuzz-sources: runtime/linux/gs_slcan.c runtime/linux/gs_socketcand.c runtime/linux/gs_socketcan.c runtime/linux/gs_transport.c */
+/* fuzz-coverage: runtime/linux/gs_slcan.c */
 /* libFuzzer target: the SLCAN parser (gs_slcan_parse) and its connection wrapper
  * (gs_slcan_line), one line at a time, without a device or socket.
  *
@@ -164,6 +165,9 @@ static void one_line(const uint8_t *m, size_t n, bool *open)
         CHECK((f.flags & ~(GS_FRAME_EXTENDED | GS_FRAME_FD)) == 0u);
         CHECK(f.id <= ((f.flags & GS_FRAME_EXTENDED) != 0u ? 0x1FFFFFFFu : 0x7FFu));
         CHECK(same_frame(&f, &want));
+        if ((f.flags & GS_FRAME_FD) != 0u && f.len > 8u) {
+            (void)0; /* fuzz-reach: fd_frame_accepted */
+        }
         check_round_trip(&f);
     } else if (res == GS_PROTO_REFUSED) {
         CHECK(memcmp(&f, &sentinel, sizeof f) == 0); /* a refused line leaves no frame */

@@ -1,4 +1,5 @@
 /* fuzz-sources: runtime/linux/gs_socketcand.c runtime/linux/gs_slcan.c runtime/linux/gs_socketcan.c runtime/linux/gs_transport.c */
+/* fuzz-coverage: runtime/linux/gs_socketcand.c */
 /* libFuzzer target: the socketcand parser (gs_socketcand_parse) and its connection wrapper
  * (gs_socketcand_line), one message at a time, without sockets.
  *
@@ -260,6 +261,9 @@ static void one_message(const uint8_t *m, size_t n, int *state)
     if (res == GS_PROTO_FRAME) {
         CHECK(r.len == 0 && after == before);
         check_frame(&f);
+        if (f.len > 8u) {
+            (void)0; /* fuzz-reach: fd_frame_accepted */
+        }
         CHECK(same_frame(&f, &want));
         check_python_can_encoding(&f);
         check_frame_line(&f);
