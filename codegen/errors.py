@@ -87,3 +87,14 @@ class SpecErrors(Exception):
 
 class UsageError(Exception):
     """A bad command-line value or data file (not a spec error); exit status 2."""
+
+
+def undecodable(data: bytes, path: str, exc: UnicodeDecodeError, what: str) -> SpecError:
+    """The error for the first byte of `data` that is not UTF-8, at its line and column."""
+    line_start = data.rfind(b"\n", 0, exc.start) + 1
+    line = data.count(b"\n", 0, exc.start) + 1
+    col = len(data[line_start:exc.start].decode("utf-8", errors="replace")) + 1
+    shown = data[line_start:data.find(b"\n", exc.start) if b"\n" in data[exc.start:] else len(data)]
+    return SpecError(Loc(path, line, col),
+                     f"{what} is not UTF-8: byte 0x{data[exc.start]:02X} cannot be decoded (save the file as UTF-8)",
+                     shown.decode("utf-8", errors="replace"))

@@ -95,9 +95,11 @@ def _scalar_value(node: yaml.ScalarNode) -> str | int | float | bool | None:
         digits = text.replace("_", "")
         for base in (10, 0):  # YAML 1.1 also has 0x.. and 0o..; '010' reads as ten
             try:
-                return int(digits, base)
-            except ValueError:
-                pass
+                value = int(digits, base)
+            except ValueError:  # also a decimal of more than 4300 digits, which int() refuses
+                continue
+            # a hex or octal integer that long stays text too (str() would refuse to print it)
+            return value if value.bit_length() <= 12_000 else text
         return text
     if tag == "tag:yaml.org,2002:float":
         low = text.lower().replace("_", "")

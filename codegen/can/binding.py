@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from gaitspec import ir
-from gaitspec.errors import Loc, SpecError, SpecErrors
+from gaitspec.errors import Loc, SpecError, SpecErrors, undecodable
 from gaitspec.units import fmt, parse_unit
 from gaitspec.yamlsrc import Map, Node, Scalar, Seq, load_yaml
 
@@ -69,7 +69,10 @@ class _Loader:
     def number(self, node: Node, what: str) -> float:
         if not isinstance(node, Scalar) or isinstance(node.value, bool) or not isinstance(node.value, (int, float)):
             raise self.fail(node.loc, f"{what} must be a number")
-        v = float(node.value)
+        try:
+            v = float(node.value)
+        except OverflowError:  # an integer of more than 308 digits
+            raise self.fail(node.loc, f"{what} is beyond the range of a 64-bit float") from None
         if not math.isfinite(v):
             raise self.fail(node.loc, f"{what} must be finite")
         return v
@@ -500,9 +503,13 @@ def load_can_binding(spec: ir.Spec, path: str | Path) -> CanBinding:
     """Load and check a CAN binding for `spec`; raises SpecError / SpecErrors (located)."""
     file = str(path)
     try:
-        text = Path(path).read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
+        data = Path(path).read_bytes()
+    except OSError as exc:
         raise SpecError(Loc(file, 1, 1), f"cannot read the CAN binding: {exc}") from None
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise undecodable(data, file, exc, "the CAN binding") from None
     root = load_yaml(text, file)
     if not isinstance(root, Map):
         raise SpecError(root.loc, "a CAN binding must be a mapping")

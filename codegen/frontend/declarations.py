@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import replace
 
 from .. import ir
@@ -153,6 +154,10 @@ def duration(ctx: Context, node: Node, where: Loc) -> ir.Duration:
     raise SpecError(s.loc, "a duration is a number of ms or the name of a parameter in ms")
 
 
+# A `--set` number as a spec writes one: decimal digits, a point, an exponent (ASCII only).
+_NUMBER = re.compile(r"[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?", re.ASCII)
+
+
 def override(p: ir.Param, value: str) -> ir.Param:
     where = f"--set {p.name}={value}"
     if p.kind is Ty.ENUM:
@@ -163,20 +168,29 @@ def override(p: ir.Param, value: str) -> ir.Param:
         if value.lower() not in ("true", "false", "1", "0"):
             raise SpecError(None, f"{where}: expected true or false")
         return replace(p, default=1.0 if value.lower() in ("true", "1") else 0.0)
-    try:
-        v = float(value)
-    except ValueError:
-        raise SpecError(None, f"{where}: not a number") from None
+    if not _NUMBER.fullmatch(value):
+        # float() would also take '1_0', other scripts' digits, 'infinity': a spec's numbers do not
+        finite = value.lower().lstrip("+-") in ("nan", "inf", "infinity")
+        raise SpecError(None, f"{where}: {'not a finite number' if finite else 'not a number'} "
+                              f"(give one within [{p.lo:g}, {p.hi:g}])")
+    v = float(value)
+    if math.isinf(v):
+        raise SpecError(None, f"{where}: beyond the range of a 64-bit float")
     if not (p.lo <= v <= p.hi):
         raise SpecError(None, f"{where}: outside the range [{p.lo:g}, {p.hi:g}]")
     return replace(p, default=v)
 
 
 def parse_overrides(pairs: list[str]) -> dict[str, str]:
+    """`NAME=VALUE` pairs by name; a name given twice is refused (which one was meant?)."""
     out: dict[str, str] = {}
     for pair in pairs:
         if "=" not in pair:
             raise SpecError(None, f"--set {pair}: expected NAME=VALUE")
-        k, v = pair.split("=", 1)
-        out[k.strip()] = v.strip()
+        k, v = (x.strip() for x in pair.split("=", 1))
+        if not k:
+            raise SpecError(None, f"--set {pair}: expected NAME=VALUE (no name before '=')")
+        if k in out:
+            raise SpecError(None, f"--set {k}: given twice ({k}={out[k]} and {k}={v}): give each parameter once")
+        out[k] = v
     return out

@@ -13,7 +13,7 @@ import math
 from pathlib import Path
 
 from .. import ir
-from ..errors import Loc, SpecError, SpecErrors
+from ..errors import Loc, SpecError, SpecErrors, undecodable
 from ..yamlsrc import Map, load_yaml
 from .context import Context
 from .declarations import apply_overrides, input_decl, param_decl, signal_decl
@@ -132,17 +132,6 @@ def parse_spec(text: str, file: str = "<spec>", overrides: dict[str, str] | None
         raise SpecErrors(_with_source([exc], text, file)) from None
 
 
-def _undecodable(data: bytes, path: str, exc: UnicodeDecodeError) -> SpecError:
-    """The line and column of the first byte that is not UTF-8."""
-    line_start = data.rfind(b"\n", 0, exc.start) + 1
-    line = data.count(b"\n", 0, exc.start) + 1
-    col = len(data[line_start:exc.start].decode("utf-8", errors="replace")) + 1
-    shown = data[line_start:data.find(b"\n", exc.start) if b"\n" in data[exc.start:] else len(data)]
-    return SpecError(Loc(path, line, col),
-                     f"the spec is not UTF-8: byte 0x{data[exc.start]:02X} cannot be decoded (save the file as UTF-8)",
-                     shown.decode("utf-8", errors="replace"))
-
-
 def load_spec(path: str | Path, overrides: dict[str, str] | None = None) -> ir.Spec:
     """Read and check a spec file. Raises SpecError or SpecErrors."""
     try:
@@ -152,6 +141,6 @@ def load_spec(path: str | Path, overrides: dict[str, str] | None = None) -> ir.S
     try:
         text = data.decode("utf-8")
     except UnicodeDecodeError as exc:
-        raise _undecodable(data, str(path), exc) from None
+        raise undecodable(data, str(path), exc, "the spec") from None
     # Line ends read as text files are (CRLF and CR as LF), so the spec hash does not depend on them.
     return parse_spec(text.replace("\r\n", "\n").replace("\r", "\n"), str(path), overrides)

@@ -12,7 +12,7 @@ from importlib import resources
 from pathlib import Path
 
 from gaitspec import ir
-from gaitspec.errors import Loc, SpecError
+from gaitspec.errors import Loc, SpecError, undecodable
 from gaitspec.yamlsrc import Map, Node, Scalar, Seq, load_yaml
 
 REFERENCE_COLUMNS = ("contact_l", "contact_r")
@@ -49,9 +49,13 @@ def bundled_bindings() -> list[Path]:
 def load_binding(path: str | Path) -> Binding:
     file = str(path)
     try:
-        text = Path(path).read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise SpecError(None, f"{file}: cannot read the binding: {exc}") from None
+        data = Path(path).read_bytes()
+    except OSError as exc:
+        raise SpecError(None, f"{file}: cannot read the binding: {exc.strerror or exc}") from None
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise undecodable(data, file, exc, "the binding") from None
     root = load_yaml(text, file)
     if not isinstance(root, Map):
         raise SpecError(root.loc, "a binding must be a mapping")
@@ -106,11 +110,22 @@ def _names(node: Node | None, what: str) -> list[str]:
     return [_column_name(i, what) for i in node.items]
 
 
-def _number(node: Node, what: str) -> float:
+def _real(node: Node) -> float | None:
+    """A YAML number as a float; None for anything else, and for an integer beyond a float's range."""
     value = node.value if isinstance(node, Scalar) else None
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        return None
+    try:
+        return float(value)
+    except OverflowError:
+        return None
+
+
+def _number(node: Node, what: str) -> float:
+    value = _real(node)
+    if value is None or not math.isfinite(value):
         raise SpecError(node.loc, f"{what} must be a finite number, not {shown(node)}")
-    return float(value)
+    return value
 
 
 def _time(node: Node | None) -> tuple[str, float | None]:
@@ -126,10 +141,10 @@ def _time(node: Node | None) -> tuple[str, float | None]:
         if key == "column":
             column = _column_name(v, "time: column")
         elif key == "rate_hz":
-            value = v.value if isinstance(v, Scalar) else None
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not (0 < value < math.inf):
+            value = _real(v)
+            if value is None or not (0 < value < math.inf):
                 raise SpecError(v.loc, f"time: rate_hz must be a positive number of samples per second, not {shown(v)}")
-            rate = float(value)
+            rate = value
         else:
             raise SpecError(k.loc, f"unknown key '{key}' in time (expected column, rate_hz)")
     return column, rate

@@ -74,7 +74,7 @@ class CsvColumns:
         text = self._decode(first, 1).rstrip("\r\n")
         if not text.strip():
             raise located(path, 1, 1, "the trace is empty (the first line must be the header)")
-        self.header = [h.strip() for h in next(csv.reader([text]))]
+        self.header = [h.strip() for h in self._cells(text, 1)]
         self._check_header(text)
 
     def _decode(self, raw: bytes, line: int) -> str:
@@ -100,6 +100,16 @@ class CsvColumns:
                 raise located(self.path, 1, self._col(self.header, c), f"column '{name}' appears twice "
                                  f"in the header (columns {seen[name] + 1} and {c + 1})")
             seen[name] = c
+
+    def _cells(self, line: str, lineno: int) -> list[str]:
+        """The cells of one line (its line end removed)."""
+        if "\r" in line:  # a bare CR would end the line for some readers and not for others
+            raise located(self.path, lineno, line.index("\r") + 1, "a carriage return (CR) without a line feed: "
+                             "a trace's lines end in LF or CR LF (convert the file's line ends)")
+        try:
+            return next(csv.reader([line]))
+        except csv.Error as exc:  # a cell beyond the csv module's field limit
+            raise located(self.path, lineno, 1, f"not a CSV line: {exc}") from None
 
     @staticmethod
     def _col(cells: list[str], c: int) -> int:
@@ -127,9 +137,11 @@ class CsvColumns:
                 n = chunk.shape[0]
                 for g, grp in groups.items():
                     block = chunk[:, picks[g]]
-                    if grp.scale != 1.0:
-                        block = block * grp.scale
-                    out[g][rows:rows + n] = block
+                    # a value beyond the type (1e39 in float32, or once scaled) is an infinite sample
+                    with np.errstate(over="ignore", invalid="ignore"):
+                        if grp.scale != 1.0:
+                            block = block * grp.scale
+                        out[g][rows:rows + n] = block
                     if ok is not None:
                         good = ok[:, picks[g]].all(axis=1)
                         if not good.all() or g in present:
@@ -148,7 +160,10 @@ class CsvColumns:
             for j, line in enumerate(raw):
                 self._decode(line, first_line + j)
             raise
-        if self._blank is None and '"' not in text:
+        # a bare CR (not before LF) goes row by row, which refuses it at its line; so do empty
+        # lines only (numpy would warn that they hold no data)
+        if (self._blank is None and '"' not in text and text.count("\r") == text.count("\r\n")
+                and not text.isspace()):
             try:
                 fast = np.loadtxt(io.StringIO(text), delimiter=",", dtype=np.float64, comments=None, ndmin=2)
             except ValueError:
@@ -173,7 +188,7 @@ class CsvColumns:
             if self._blank is not None:
                 raise located(self.path, self._blank, 1, "an empty line among the rows "
                                  "(empty lines are accepted at the end of the file only)")
-            cells = next(csv.reader([line]))
+            cells = self._cells(line, lineno)
             if len(cells) != width:
                 sep = " (the rows look separated by semicolons)" if len(cells) == 1 and ";" in line else ""
                 raise located(self.path, lineno, 1, f"{len(cells)} cells, but the header has {width}{sep}")
