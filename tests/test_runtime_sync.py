@@ -205,7 +205,7 @@ def test_bad_options_and_missing_socketcan(rt_bin: Path) -> None:
     res = subprocess.run([str(rt_bin), "--transport", "can9"], capture_output=True, text=True)
     assert res.returncode == 2 and "--transport must be" in res.stderr
     res = subprocess.run([str(rt_bin), "--listen", "10.1.2.3:5000"], capture_output=True, text=True)
-    assert res.returncode == 1 and "not a loopback address" in res.stderr
+    assert res.returncode == 2 and "needs --allow-remote" in res.stderr
     res = subprocess.run([str(rt_bin), "--help"], capture_output=True, text=True)
     for opt in ("--transport socketcand|slcan|socketcan", "--listen", "--device", "--ifname", "--tick timer|sync",
                 "--log", "--duration"):

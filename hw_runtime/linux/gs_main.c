@@ -207,6 +207,11 @@ static int parse_args(int argc, char **argv, options *o, char *host, size_t host
         }
         i++;
     }
+    /* no authentication in either protocol: another address is the operator's explicit choice */
+    if ((o->tr.kind == GS_TRANSPORT_SOCKETCAND || (o->tr.kind == GS_TRANSPORT_SLCAN && o->tr.device == NULL)) &&
+        !o->tr.allow_remote && !gs_tr_is_loopback(o->tr.listen_host)) {
+        return bad_option("--listen on an address other than loopback needs --allow-remote", o->tr.listen_host);
+    }
     return 0;
 }
 
@@ -417,6 +422,17 @@ static void report(const loop_state *ls)
     (void)printf("frames malformed: %llu (wrong length %llu), unknown ids: %llu, forwarded: %llu\n",
                  (unsigned long long)s->malformed, (unsigned long long)g_core.n.bad_len,
                  (unsigned long long)g_core.n.unknown, (unsigned long long)s->forwarded);
+    (void)printf("frames dropped by cause: rx ring full %llu, output full %llu, forwarded copies and replies %llu\n",
+                 (unsigned long long)s->dropped_ring, (unsigned long long)s->dropped_out,
+                 (unsigned long long)s->dropped_forward);
+    (void)printf("messages over-long: %llu (refused, in malformed)\n", (unsigned long long)s->overlong);
+    (void)printf("clients: accepted %llu, closed %llu, refused %llu (slots full %llu, accept rate %llu)\n",
+                 (unsigned long long)s->clients_accepted, (unsigned long long)s->clients_lost,
+                 (unsigned long long)(s->refused_full + s->refused_rate), (unsigned long long)s->refused_full,
+                 (unsigned long long)s->refused_rate);
+    (void)printf("clients closed by a bound: no handshake %llu, unfinished message %llu, stalled reader %llu\n",
+                 (unsigned long long)s->closed_handshake, (unsigned long long)s->closed_partial,
+                 (unsigned long long)s->closed_stalled);
     (void)printf("deadline misses: %llu\n", (unsigned long long)ls->deadline_misses);
     print_faults(g_core.seen);
     (void)printf("params: applied %llu, refused %llu\n", (unsigned long long)g_core.n.params_applied,
@@ -460,6 +476,7 @@ int main(int argc, char **argv)
     gs_frame frames[GS_CORE_MAX_TX];
     size_t n;
     int rc;
+    bool remote;
     rc = parse_args(argc, argv, &o, host, sizeof host);
     if (rc != 0) {
         return rc;
@@ -485,7 +502,8 @@ int main(int argc, char **argv)
         (void)fprintf(stderr, "gaitspec-rt: %s transport: %s\n", gs_transport_kind_name(o.tr.kind), err);
         return 1;
     }
-    if (o.tr.allow_remote && o.tr.listen_host != NULL && strncmp(o.tr.listen_host, "127.", 4) != 0) {
+    remote = g_transport.listen_fd >= 0 && !gs_tr_is_loopback(o.tr.listen_host);
+    if (remote) {
         (void)fprintf(stderr, "gaitspec-rt: warning: listening on %s, not loopback: anyone who reaches it commands the drives\n",
                       g_transport.where);
     }
@@ -502,6 +520,11 @@ int main(int argc, char **argv)
     gs_core_init(&g_core);
     (void)printf("gaitspec-rt: %s (spec hash %08lx), tick %s every %lu us, transport %s\n", GS_SPEC_NAME,
                  (unsigned long)GS_SPEC_HASH32, o.tick, (unsigned long)GS_PERIOD_US, gs_transport_kind_name(o.tr.kind));
+    if (g_transport.listen_fd >= 0) {
+        /* its own line: `listening on WHERE` stays what scripts parse */
+        (void)printf("%s\n", remote ? "reachable from other hosts (--allow-remote): no authentication"
+                                     : "loopback only: other hosts cannot connect (--allow-remote to change)");
+    }
     (void)printf("listening on %s\n", g_transport.where);
     (void)fflush(stdout);
 

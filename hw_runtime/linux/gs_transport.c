@@ -121,13 +121,16 @@ static void conn_reset(gs_conn *c, int fd, bool stream)
     c->stray = false;
     c->stream = stream;
     c->live_at_ns = 0;
+    c->opened_ns = 0;
+    c->partial_ns = 0;
+    c->full_ns = 0;
     c->in_len = 0;
     c->out_head = 0;
     c->out_len = 0;
     c->dropped = 0;
 }
 
-static bool is_loopback(const char *host)
+bool gs_tr_is_loopback(const char *host)
 {
     struct in_addr a;
     if (strcmp(host, "localhost") == 0) {
@@ -143,7 +146,7 @@ static int open_listener(gs_transport *t, char *err, size_t errlen)
     socklen_t sl = (socklen_t)sizeof sa;
     int one = 1;
     int fd;
-    if (!is_loopback(host) && !t->cfg.allow_remote) {
+    if (!gs_tr_is_loopback(host) && !t->cfg.allow_remote) {
         set_err(err, errlen, host, "not a loopback address (the runtime listens on 127.0.0.1 unless --allow-remote is given)");
         return -1;
     }
@@ -163,7 +166,7 @@ static int open_listener(gs_transport *t, char *err, size_t errlen)
         return -1;
     }
     (void)setsockopt(fd, SOL_SOCKET, SO_REUSEADDR, &one, (socklen_t)sizeof one);
-    if (bind(fd, (struct sockaddr *)&sa, (socklen_t)sizeof sa) != 0 || listen(fd, 8) != 0 || set_nonblock(fd) != 0) {
+    if (bind(fd, (struct sockaddr *)&sa, (socklen_t)sizeof sa) != 0 || listen(fd, GS_TR_BACKLOG) != 0 || set_nonblock(fd) != 0) {
         set_err(err, errlen, host, strerror(errno));
         (void)close(fd);
         return -1;
@@ -247,6 +250,8 @@ int gs_transport_open(gs_transport *t, const gs_transport_config *cfg, char *err
     if (t->cfg.channel == NULL) {
         t->cfg.channel = "can0";
     }
+    t->accept_credit_ns = (int64_t)GS_TR_ACCEPT_BURST * (1000000000 / GS_TR_ACCEPT_PER_S);
+    t->accept_at_ns = gs_monotonic_ns();
     switch (cfg->kind) {
     case GS_TRANSPORT_SOCKETCAND:
         return open_listener(t, err, errlen);
@@ -265,6 +270,7 @@ void gs_tr_push_rx(gs_transport *t, const gs_frame *f, int64_t t_ns)
     gs_rx_entry *e;
     if (t->ring_len == GS_TR_RX_RING) {
         t->stats.dropped++; /* the runtime fell behind by a whole ring: lose the newest */
+        t->stats.dropped_ring++;
         return;
     }
     e = &t->ring[(t->ring_head + t->ring_len) % GS_TR_RX_RING];
@@ -286,9 +292,9 @@ bool gs_transport_recv(gs_transport *t, gs_frame *f, int64_t *t_ns)
     return true;
 }
 
-bool gs_tr_queue(gs_transport *t, gs_conn *c, const char *text, size_t n)
+/* Append to c's output buffer (false: no room). */
+static bool queue_bytes(gs_conn *c, const char *text, size_t n)
 {
-    (void)t;
     if (n > GS_TR_OUT_BUF - c->out_len) {
         return false;
     }
@@ -298,6 +304,26 @@ bool gs_tr_queue(gs_transport *t, gs_conn *c, const char *text, size_t n)
     }
     memcpy(c->out + c->out_head + c->out_len, text, n);
     c->out_len += n;
+    return true;
+}
+
+/* A frame for c was dropped: its stall clock starts (a write that makes progress stops it). */
+static void note_full(gs_conn *c)
+{
+    if (c->full_ns == 0) {
+        c->full_ns = gs_monotonic_ns();
+    }
+}
+
+/* What the protocols queue (replies, other clients' frames forwarded) goes in only below
+ * GS_TR_FORWARD_LIMIT; the runtime's own frames (gs_transport_send) may use the whole buffer. */
+bool gs_tr_queue(gs_transport *t, gs_conn *c, const char *text, size_t n)
+{
+    if (c->out_len + n > GS_TR_FORWARD_LIMIT || !queue_bytes(c, text, n)) {
+        t->stats.dropped_forward++;
+        note_full(c);
+        return false;
+    }
     return true;
 }
 
@@ -323,6 +349,7 @@ static void flush_conn(gs_transport *t, gs_conn *c, int64_t now)
         ssize_t w = c->stream ? send(c->fd, c->out + c->out_head, c->out_len, MSG_NOSIGNAL)
                               : write(c->fd, c->out + c->out_head, c->out_len);
         if (w > 0) {
+            c->full_ns = 0;
             c->out_head += (size_t)w;
             c->out_len -= (size_t)w;
             if (c->out_len == 0) {
@@ -360,7 +387,7 @@ static void handle_message(gs_transport *t, gs_conn *c, const char *msg, size_t 
 }
 
 /* Split the byte stream into messages: socketcand's `< ... >`, SLCAN's lines ending in CR. */
-static void feed(gs_transport *t, gs_conn *c, const char *buf, size_t n)
+static void feed(gs_transport *t, gs_conn *c, const char *buf, size_t n, int64_t now)
 {
     size_t i;
     bool scd = t->cfg.kind == GS_TRANSPORT_SOCKETCAND;
@@ -369,6 +396,7 @@ static void feed(gs_transport *t, gs_conn *c, const char *buf, size_t n)
         bool end = scd ? ch == '>' : ch == '\r';
         if (c->skipping) {
             c->skipping = !end;
+            c->partial_ns = end ? 0 : c->partial_ns;
             continue;
         }
         if (scd && c->in_len == 0 && ch != '<') {
@@ -386,18 +414,24 @@ static void feed(gs_transport *t, gs_conn *c, const char *buf, size_t n)
         if (c->in_len == GS_TR_IN_BUF - 1) {
             c->in_len = 0; /* longer than any message the protocol has: refuse it whole */
             c->skipping = !end;
+            c->partial_ns = end ? 0 : c->partial_ns;
             t->stats.malformed++;
+            t->stats.overlong++;
             t->events |= GS_TR_EVENT_MALFORMED;
             if (!scd && !gs_tr_queue(t, c, "\a", 1)) {
                 t->stats.dropped++; /* SLCAN answers every refused line with BEL, this one too */
             }
             continue;
         }
+        if (c->in_len == 0) {
+            c->partial_ns = now; /* a message begins: it must end within GS_TR_PARTIAL_NS */
+        }
         c->in[c->in_len++] = ch;
         if (end) {
             size_t len = c->in_len;
             c->in[len] = '\0';
             c->in_len = 0;
+            c->partial_ns = 0;
             handle_message(t, c, c->in, len);
         }
     }
@@ -406,11 +440,21 @@ static void feed(gs_transport *t, gs_conn *c, const char *buf, size_t n)
 static void read_conn(gs_transport *t, gs_conn *c)
 {
     char buf[4096];
+    size_t ring_at_start = t->ring_len;
+    size_t bytes = 0;
+    int64_t now = gs_monotonic_ns();
     for (;;) {
-        /* read no more than the ring can take (6 bytes: the shortest SLCAN frame): the rest
-         * waits in the kernel and TCP slows the sender down instead of frames being lost */
-        size_t room = (GS_TR_RX_RING - t->ring_len) * 6u;
+        /* read no more than the ring can take, and no more than this connection's share of
+         * it (6 bytes: the shortest SLCAN frame): the rest waits in the kernel and TCP slows
+         * the sender down instead of frames being lost or the other peers starved */
+        size_t mine = t->ring_len - ring_at_start;
+        size_t share = mine < GS_TR_RX_SHARE ? GS_TR_RX_SHARE - mine : 0u;
+        size_t free_frames = GS_TR_RX_RING - t->ring_len;
+        size_t room = (share < free_frames ? share : free_frames) * 6u;
         ssize_t r;
+        if (room > GS_TR_READ_MAX - bytes) {
+            room = GS_TR_READ_MAX - bytes; /* garbage makes no frames: bound the bytes too */
+        }
         if (room == 0) {
             return;
         }
@@ -425,7 +469,8 @@ static void read_conn(gs_transport *t, gs_conn *c)
         }
 #endif
         if (r > 0) {
-            feed(t, c, buf, (size_t)r);
+            bytes += (size_t)r;
+            feed(t, c, buf, (size_t)r, now);
             if (c->fd < 0) {
                 return;
             }
@@ -442,19 +487,62 @@ static void read_conn(gs_transport *t, gs_conn *c)
     }
 }
 
+/* The accept-rate bucket: true if a connection may be accepted now. */
+static bool accept_allowed(gs_transport *t, int64_t now)
+{
+    const int64_t per = 1000000000 / GS_TR_ACCEPT_PER_S;
+    t->accept_credit_ns += now - t->accept_at_ns;
+    t->accept_at_ns = now;
+    if (t->accept_credit_ns > (int64_t)GS_TR_ACCEPT_BURST * per) {
+        t->accept_credit_ns = (int64_t)GS_TR_ACCEPT_BURST * per;
+    }
+    if (t->accept_credit_ns < per) {
+        return false;
+    }
+    t->accept_credit_ns -= per;
+    return true;
+}
+
+/* Refuse a connection: the protocol's error reply (socketcand `< error ... >`, SLCAN BEL) and
+ * close, so the client fails at once instead of waiting for a greeting. */
+static void refuse(gs_transport *t, int fd, const char *why)
+{
+    char msg[96];
+    int k = t->cfg.kind == GS_TRANSPORT_SOCKETCAND ? snprintf(msg, sizeof msg, "< error %s >", why)
+                                                   : snprintf(msg, sizeof msg, "\a");
+    if (k > 0) {
+        (void)send(fd, msg, (size_t)k, MSG_NOSIGNAL | MSG_DONTWAIT);
+    }
+    (void)close(fd);
+}
+
 static void accept_clients(gs_transport *t)
 {
-    for (;;) {
+    int k;
+    /* at most a backlog's worth per poll: a connection storm cannot hold the loop */
+    for (k = 0; k < GS_TR_BACKLOG; k++) {
         int one = 1;
         int sndbuf = 65536;
         gs_conn *c;
+        int64_t now;
         int fd = accept(t->listen_fd, NULL, NULL);
         if (fd < 0) {
             return;
         }
+        now = gs_monotonic_ns();
         c = free_slot(t);
         /* SLCAN is point to point: one host at a time */
-        if (c == NULL || (t->cfg.kind == GS_TRANSPORT_SLCAN && c != &t->conns[0]) || set_nonblock(fd) != 0) {
+        if (c == NULL || (t->cfg.kind == GS_TRANSPORT_SLCAN && c != &t->conns[0])) {
+            t->stats.refused_full++;
+            refuse(t, fd, "too many clients");
+            continue;
+        }
+        if (!accept_allowed(t, now)) {
+            t->stats.refused_rate++;
+            refuse(t, fd, "too many connections per second");
+            continue;
+        }
+        if (set_nonblock(fd) != 0) {
             (void)close(fd);
             continue;
         }
@@ -462,9 +550,38 @@ static void accept_clients(gs_transport *t)
         /* a bounded kernel queue too: a peer that stops reading costs frames, not latency */
         (void)setsockopt(fd, SOL_SOCKET, SO_SNDBUF, &sndbuf, (socklen_t)sizeof sndbuf);
         conn_reset(c, fd, true);
+        c->opened_ns = now;
         t->stats.clients_accepted++;
         if (t->cfg.kind == GS_TRANSPORT_SOCKETCAND) {
             gs_socketcand_greet(t, c);
+        }
+    }
+}
+
+/* socketcand: in rawmode; SLCAN: the channel open. */
+static bool on_bus(const gs_transport *t, const gs_conn *c)
+{
+    return t->cfg.kind == GS_TRANSPORT_SOCKETCAND ? c->state == 2 : t->slcan_open;
+}
+
+/* Close the TCP connections past a time bound (handshake, unfinished message, stalled reader). */
+static void enforce_bounds(gs_transport *t, int64_t now)
+{
+    size_t i;
+    for (i = 0; i < GS_TR_MAX_CLIENTS; i++) {
+        gs_conn *c = &t->conns[i];
+        if (c->fd < 0 || !c->stream) {
+            continue;
+        }
+        if (!on_bus(t, c) && now - c->opened_ns > GS_TR_HANDSHAKE_NS) {
+            t->stats.closed_handshake++;
+            gs_tr_drop_conn(t, c);
+        } else if (c->partial_ns != 0 && now - c->partial_ns > GS_TR_PARTIAL_NS) {
+            t->stats.closed_partial++;
+            gs_tr_drop_conn(t, c);
+        } else if (c->full_ns != 0 && now - c->full_ns > GS_TR_STALL_NS) {
+            t->stats.closed_stalled++;
+            gs_tr_drop_conn(t, c);
         }
     }
 }
@@ -531,6 +648,7 @@ int gs_transport_poll(gs_transport *t, int timeout_ms)
             read_conn(t, who[i]);
         }
     }
+    enforce_bounds(t, gs_monotonic_ns());
     gs_transport_flush(t);
     return (int)t->ring_len;
 }
@@ -555,15 +673,16 @@ bool gs_transport_send(gs_transport *t, const gs_frame *f)
     n = t->cfg.kind == GS_TRANSPORT_SOCKETCAND ? gs_socketcand_format(f, line, sizeof line) : gs_slcan_format(f, line, sizeof line);
     for (i = 0; i < GS_TR_MAX_CLIENTS; i++) {
         gs_conn *c = &t->conns[i];
-        bool takes = t->cfg.kind == GS_TRANSPORT_SOCKETCAND ? c->state == 2 : t->slcan_open;
-        if (c->fd < 0 || !takes) {
+        if (c->fd < 0 || !on_bus(t, c)) {
             continue;
         }
-        if (gs_tr_queue(t, c, line, n)) {
+        if (queue_bytes(c, line, n)) {
             any = true;
         } else {
             c->dropped++;
             t->stats.dropped++;
+            t->stats.dropped_out++;
+            note_full(c);
         }
     }
     gs_transport_flush(t);
@@ -579,7 +698,7 @@ int gs_transport_peers(const gs_transport *t)
     }
     for (i = 0; i < GS_TR_MAX_CLIENTS; i++) {
         const gs_conn *c = &t->conns[i];
-        if (c->fd >= 0 && (t->cfg.kind == GS_TRANSPORT_SOCKETCAND ? c->state == 2 : t->slcan_open)) {
+        if (c->fd >= 0 && on_bus(t, c)) {
             n++;
         }
     }
