@@ -11,7 +11,11 @@ What it reports, and the bounds it checks (exit status 1 when one is not met):
 
 - frames playback sent and the runtime received (its exit report): lost = sent - received, 0;
 - the torque commands playback was owed (one per drive for every tick the status frames'
-  counter says ran) and did not receive: 0; and the frames the runtime dropped: 0;
+  counter says ran) and did not receive: 0; the frames the runtime dropped: 0; and of the
+  frames it sent, those playback did not read: only the ones before it joined (at most those
+  of the ticks up to the first status frame it read). A playback that reads slower than the
+  runtime sends (Python on a busy machine) falls behind, the backlog waiting in TCP's buffers:
+  after its last tick it reads on until caught up, before the runtime is stopped;
 - crashes: the runtime's exit status after SIGTERM, 0 (a signal counts as a crash);
 - every tick in the per-tick log (rows = the ticks it reports, numbered 0..n-1) and every
   period either ticked or counted as a deadline miss;
@@ -62,6 +66,8 @@ RECORDING = "gaitpdb_GaCo01_01.csv"
 WARMUP_S = 5.0  # memory and descriptors are first read this long after playback starts
 SAMPLE_EVERY_S = 1.0
 RSS_GROWTH_KIB = 64  # the bound on VmRSS growth outside the static memory: nothing is allocated after start
+CAUGHT_UP_S = 0.02  # playback has read what the runtime sent up to this long ago
+CATCH_UP_S = 120.0  # the most time given to reading a backlog after the last tick
 ENABLE_RELEASED_S = 0.5  # at the start of each loop of the recording
 NO_LATENCY = 4294967295  # latency_us of a tick that read no sensor frame
 
@@ -122,6 +128,8 @@ class SoakResult:
     rt_frames_sent: int  # by the runtime, from its start (before playback joined too)
     rt_frames_dropped: int
     pb_frames_received: int  # by playback, until the runtime exited
+    unread_bound: int  # the most frames the runtime can have sent before playback joined
+    backlog_s: float  # how far behind playback's reading was at its last tick
     exit_status: int | None  # None: it did not exit when told
     ticks: int  # the runtime's
     ticks_logged: int
@@ -141,6 +149,11 @@ class SoakResult:
     @property
     def frames_lost(self) -> int:
         return self.frames_sent - self.frames_received
+
+    @property
+    def unread(self) -> int:
+        """Frames the runtime sent that playback did not read: those before it joined."""
+        return self.rt_frames_sent - self.pb_frames_received
 
     @property
     def crashes(self) -> int:
@@ -188,9 +201,36 @@ def looped(trace: Trace, ticks: int, released_ticks: int) -> Trace:
                  f"{trace.source} x {ticks / trace.ticks:.2f}", trace.warnings)
 
 
-def _play(port: int, spec: ir.Spec, binding: CanBinding, trace: Trace,
-          mem: Memory) -> tuple[PlaybackResult | None, int, str, can.BusABC]:
-    """Play the trace; sample the runtime's memory after the warm-up and every second after."""
+class _LastRead(Recorder):
+    """Playback's recorder here: keeps no log, notes when the newest frame read was sent (its
+    socketcand time stamp, the runtime's wall clock), which says how far behind the reading is."""
+
+    def __init__(self) -> None:
+        super().__init__(None)
+        self.sent_at = time.time()
+
+    def record(self, msg: can.Message, *, rx: bool) -> None:
+        if rx:
+            self.sent_at = msg.timestamp
+
+
+@dataclass
+class _Session:
+    result: PlaybackResult | None
+    pb_received: int  # every frame playback read, until the runtime exited
+    first_status_tick: int  # the runtime's tick counter in the first status frame playback read
+    backlog_s: float  # how far behind playback's reading was at its last tick
+    exit_status: int | None  # None: it did not exit when told
+    report: str  # the runtime's exit report
+    error: str
+
+
+def _session(p: subprocess.Popen[str], port: int, spec: ir.Spec, binding: CanBinding, trace: Trace,
+             mem: Memory) -> _Session:
+    """Play the trace (sampling the runtime's memory after the warm-up and every second after,
+    and once more at the end), read what the runtime sent until caught up, then stop it with
+    SIGTERM while still reading (its zero-torque frames go out at exit), and count the commands
+    owed and lost over the whole run."""
     warmup = round(WARMUP_S * trace.rate_hz)
     every = round(SAMPLE_EVERY_S * trace.rate_hz)
 
@@ -198,39 +238,40 @@ def _play(port: int, spec: ir.Spec, binding: CanBinding, trace: Trace,
         if k >= warmup and (k - warmup) % every == 0:
             mem.sample()
 
+    rec = _LastRead()
     bus = open_bus("socketcand", f"127.0.0.1:{port}")
-    pb = Playback(spec, binding, trace, bus, Recorder(None), PlaybackOptions(progress=progress))
+    pb = Playback(spec, binding, trace, bus, rec, PlaybackOptions(progress=progress))
+    result: PlaybackResult | None = None
+    error = ""
+    backlog = float("nan")
     try:
-        result: PlaybackResult | None = pb.run()
-        error = ""
+        result = pb.run()
+        backlog = time.time() - rec.sent_at
+        mem.sample()
+        give_up = time.monotonic() + CATCH_UP_S
+        while time.time() - rec.sent_at > CAUGHT_UP_S and time.monotonic() < give_up:
+            pb.receive(0.05)
     except (can.CanError, OSError) as exc:  # the runtime went away: its exit status tells why
-        result, error = None, f"playback stopped: {exc}"
-    with contextlib.suppress(OSError, ProcessLookupError):
-        mem.sample()  # the end, while playback is still connected
-    return result, pb.stats.received, error, bus
-
-
-def _stop_while_reading(p: subprocess.Popen[str], bus: can.BusABC, timeout_s: float = 10.0) -> tuple[int | None, str, int]:
-    """SIGTERM the runtime while still reading the bus (its zero-torque frames go out at exit);
-    (exit status, its report, frames read meanwhile)."""
-    got = 0
+        error = f"playback stopped: {exc}"
     p.send_signal(signal.SIGTERM)
-    end = time.monotonic() + timeout_s
+    end = time.monotonic() + 10.0
     with contextlib.suppress(can.CanError, OSError):
         while time.monotonic() < end:
-            msg = bus.recv(0.05)
-            if msg is not None:
-                got += 1
-            elif p.poll() is not None:
+            before = pb.stats.received
+            pb.receive(0.05)
+            if pb.stats.received == before and p.poll() is not None:
                 break
     with contextlib.suppress(can.CanError, OSError):
         bus.shutdown()
+    pb.count_lost()
     try:
         out = p.communicate(timeout=max(1.0, end - time.monotonic()))[0]
+        status: int | None = p.returncode
     except subprocess.TimeoutExpired:
         p.kill()
-        return None, p.communicate()[0], got
-    return p.returncode, out, got
+        out, status = p.communicate()[0], None
+    first = pb.statuses[0]["tick"] if pb.statuses else -1
+    return _Session(result, pb.stats.received, int(first), backlog, status, out, error)
 
 
 def run_soak(seconds: float, rt_priority: int = 0, work_dir: Path | None = None) -> SoakResult:
@@ -248,8 +289,7 @@ def run_soak(seconds: float, rt_priority: int = 0, work_dir: Path | None = None)
         p, port = start_runtime(binary, "socketcand", "timer", extra)
         mem = Memory(p.pid)
         try:
-            result, pb_received, error, bus = _play(port, spec, binding, trace, mem)
-            status, out, after = _stop_while_reading(p, bus)
+            ses = _session(p, port, spec, binding, trace, mem)
         finally:
             if p.poll() is None:
                 p.kill()
@@ -263,18 +303,22 @@ def run_soak(seconds: float, rt_priority: int = 0, work_dir: Path | None = None)
     last = df.iloc[-1] if len(df) else None
     periods = round((float(last["time_us"]) - float(last["late_us"])) / period) if last is not None else 0
     after = int((float(last["late_us"]) + float(last["exec_us"])) // period) + 1 if last is not None else 0
+    out, result = ses.report, ses.result
     faults = next((x.split(": ", 1)[1] for x in out.splitlines() if x.startswith("faults: ")), "?")
+    per_tick = len(binding.drives) + 2  # the most frames a tick sends: the commands, a status, a heartbeat
     return SoakResult(
         seconds=ticks / spec.rate_hz, loops=ticks / recording.ticks, rt_priority=rt_priority,
         frames_sent=result.stats.sent if result else -1, frames_received=exit_stat(out, "frames received"),
         commands_owed=result.stats.expected if result else -1, commands_lost=result.stats.lost if result else -1,
         rt_frames_sent=exit_stat(out, "frames sent"), rt_frames_dropped=exit_stat(out, "frames dropped"),
-        pb_frames_received=pb_received + after, exit_status=status, ticks=exit_stat(out, "ticks"),
-        ticks_logged=len(df), ticks_numbered=bool((tick == np.arange(len(tick))).all()), periods=periods, misses_after_bound=after,
-        deadline_misses=exit_stat(out, "deadline misses"), faults=faults,
+        pb_frames_received=ses.pb_received,
+        unread_bound=per_tick * (ses.first_status_tick + 1) + len(binding.drives), backlog_s=ses.backlog_s,
+        exit_status=ses.exit_status, ticks=exit_stat(out, "ticks"),
+        ticks_logged=len(df), ticks_numbered=bool((tick == np.arange(len(tick))).all()), periods=periods,
+        misses_after_bound=after, deadline_misses=exit_stat(out, "deadline misses"), faults=faults,
         latency_us=lat[lat != NO_LATENCY].astype(np.float64), rss_kib=mem.rss_kib or [-1],
         static_kib=mem.static_kib or [-1], static_size_kib=mem.static_size_kib, fds=mem.fds or [-1],
-        playback_timing=result.lateness if result else "-", playback_error=error)
+        playback_timing=result.lateness if result else "-", playback_error=ses.error)
 
 
 def figures(r: SoakResult) -> list[Figure]:
@@ -299,8 +343,11 @@ def figures(r: SoakResult) -> list[Figure]:
         Figure("soak.commands_lost", "torque commands owed to playback and not received", float(r.commands_lost),
                "commands", zero, exactly(r.commands_lost, 0), f"of {r.commands_owed} owed"),
         Figure("soak.runtime_frames_dropped", "frames the runtime dropped (its peer not reading)",
-               float(r.rt_frames_dropped), "frames", zero, exactly(r.rt_frames_dropped, 0),
-               f"it sent {r.rt_frames_sent} from its start; playback, which joined later, read {r.pb_frames_received}"),
+               float(r.rt_frames_dropped), "frames", zero, exactly(r.rt_frames_dropped, 0)),
+        Figure("soak.runtime_frames_unread", "frames the runtime sent that playback did not read", float(r.unread),
+               "frames", "before it joined", 0 <= r.unread <= r.unread_bound,
+               f"of {r.rt_frames_sent} sent from its start; at most {r.unread_bound} before the first status "
+               f"playback read; its reading was {r.backlog_s:.2f} s behind at its last tick"),
         Figure("soak.crashes", "crashes (exit status after SIGTERM not 0)", float(r.crashes), "", zero,
                exactly(r.crashes, 0), f"exit status {r.exit_status}" + (f"; {r.playback_error}" if r.playback_error else "")),
         Figure("soak.ticks", "ticks the runtime ran", float(r.ticks), "ticks", "every tick logged",

@@ -30,9 +30,9 @@ def test_soak_loses_nothing_and_does_not_grow(tmp_path: Path) -> None:
     # two drives, a command each every tick the runtime ran while playback was connected
     assert 2 * (r.ticks - 100) <= r.commands_owed <= 2 * r.ticks and r.commands_lost == 0
     assert r.rt_frames_dropped == 0
-    # playback joined after the runtime's start (how long after is timing): it read no more
-    # than the runtime sent, and lost none of those owed to it (above)
-    assert 0 < r.pb_frames_received <= r.rt_frames_sent
+    # playback joined after the runtime's start: it read every frame the runtime sent but
+    # those of the ticks before (up to the first status frame it read)
+    assert r.pb_frames_received > 0 and 0 <= r.unread <= r.unread_bound
     assert r.exit_status == 0 and r.crashes == 0 and not r.playback_error
     # memory: nothing grows but the static buffers' pages first touched (bounded by their size)
     assert r.rss_kib[0] > 0 and 0 < r.static_kib[0] <= r.static_size_kib

@@ -183,11 +183,12 @@ class Playback:
         else:
             self._drain(lambda: False, min(self.opt.reply_timeout_s, 5 * period_ns / 1e9))
         self.stats.elapsed_s = (time.perf_counter_ns() - t_start) / 1e9
-        self._count_lost()
+        self.count_lost()
         return PlaybackResult(self.ticks, self.stats, clock.lateness.summary() if not fast else "paced by the replies",
                               clock.lateness.late if not fast else 0, self.commands, self.statuses, self.acks)
 
-    def _count_lost(self) -> None:
+    def count_lost(self) -> None:
+        """Count the commands owed and lost in `stats` (again after more frames were received)."""
         n = len(self.command_ids)
         if self.opt.sync:
             self.stats.expected = self.ticks * n
