@@ -135,7 +135,13 @@ size_t gs_slcan_format(const gs_frame *f, char *out, size_t cap)
         k = snprintf(out, cap, "%c%03lX%X", fd ? 'd' : 't', (unsigned long)f->id, code);
     }
     n = k > 0 ? (size_t)k : 0u;
-    for (i = 0; i < f->len && n + 3 < cap; i++) {
+    if (k < 0 || code > 15u || f->len > GS_FRAME_MAX_LEN || n + 2u * f->len + 2u > cap) {
+        if (cap > 0) {
+            out[0] = '\0'; /* the whole line or nothing: never a frame cut short on the wire */
+        }
+        return 0;
+    }
+    for (i = 0; i < f->len; i++) {
         out[n++] = hex[f->data[i] >> 4];
         out[n++] = hex[f->data[i] & 0xFu];
     }

@@ -9,7 +9,8 @@
  *    it is one, and then: no reply (no z / Z), the id within 11 / 29 bits, the length the DLC
  *    code's (0..8 classic; FD codes 9..15 = 12..64 bytes), the line exactly as long as that, the
  *    frame equal to the decode; the runtime's own line for it (gs_slcan_format, what the host
- *    reads) parses back to the same frame, and reads back as python-can's reader would;
+ *    reads) parses back to the same frame, reads back as python-can's reader would, and fits a
+ *    buffer of its exact size, while one byte less gives no line and no write past it;
  *  - refused: answered BEL, the frame untouched, the channel state unchanged;
  *  - a command: the reply of its letter (CR, or V1013 / v1013 / NGS01 / F00 and CR), the channel
  *    opened by O / L, closed by C, unchanged by the rest;
@@ -18,6 +19,7 @@
  */
 #include <stddef.h>
 #include <stdint.h>
+#include <stdlib.h>
 #include <string.h>
 
 #include "gs_protocol.h"
@@ -125,6 +127,8 @@ static void check_round_trip(const gs_frame *f)
     bool open = true;
     gs_frame g;
     gs_proto_reply r;
+    char *fits;
+    char *short_by_one;
     CHECK(n < sizeof line && n >= 1 && line[n - 1] == '\r' && strlen(line) == n);
     CHECK(line[0] == (fd ? (ext ? 'D' : 'd') : (ext ? 'T' : 't')));
     CHECK(hex_digits((const uint8_t *)line + 1, idn, &id) && id == f->id);
@@ -134,6 +138,14 @@ static void check_round_trip(const gs_frame *f)
         CHECK(hex_digits((const uint8_t *)line + 2 + idn + 2 * i, 2, &b) && b == f->data[i]);
     }
     CHECK(n == 3 + idn + 2u * f->len);
+    fits = malloc(n + 1);
+    short_by_one = malloc(n);
+    CHECK(fits != NULL && short_by_one != NULL);
+    CHECK(gs_slcan_format(f, fits, n + 1) == n && memcmp(fits, line, n + 1) == 0);
+    CHECK(gs_slcan_format(f, short_by_one, n) == 0 && short_by_one[0] == '\0'); /* never cut short */
+    CHECK(gs_slcan_format(f, NULL, 0) == 0);
+    free(fits);
+    free(short_by_one);
     memset(&g, 0, sizeof g);
     CHECK(gs_slcan_parse(&open, line, n - 1, &g, &r) == GS_PROTO_FRAME);
     CHECK(r.len == 0 && open && same_frame(f, &g));

@@ -11,7 +11,8 @@
  *    state past the greeting and unchanged, the id within 11 / 29 bits, the length a CAN or
  *    CAN FD one with FD set exactly above 8, the frame equal to that decode; re-encoded as
  *    python-can writes it (`< send ID LEN b0 .. >`) it parses back equal, and the runtime's own
- *    `< frame ID SECS.USECS DATA >` line for it decodes back equal;
+ *    `< frame ID SECS.USECS DATA >` line for it decodes back equal, and fits a buffer of its
+ *    exact size, while one byte less gives no line and no write past it;
  *  - refused: the frame untouched, the state unchanged, the reply the protocol's error
  *    (`< error ... >` outside rawmode, nothing in rawmode, where a line would break the client);
  *  - a command: `< open can0 >` and `< rawmode >` answered `< ok >`, moving the state one step,
@@ -22,6 +23,7 @@
 #include <stddef.h>
 #include <stdint.h>
 #include <stdio.h>
+#include <stdlib.h>
 #include <string.h>
 
 #include "gs_protocol.h"
@@ -174,6 +176,20 @@ static void check_python_can_encoding(const gs_frame *f)
     CHECK(r.len == 0 && state == GS_SCD_RAW && same_frame(f, &g));
 }
 
+/* The line of n characters fits a buffer of exactly n + 1 bytes; one byte less gives nothing
+ * (never a frame cut short), and nothing is written past either buffer (ASan watches them). */
+static void check_tight_buffers(const gs_frame *f, size_t n)
+{
+    char *fits = malloc(n + 1);
+    char *short_by_one = malloc(n);
+    CHECK(fits != NULL && short_by_one != NULL);
+    CHECK(gs_socketcand_format(f, fits, n + 1) == n && fits[n] == '\0' && memcmp(fits, "< frame ", 8) == 0);
+    CHECK(gs_socketcand_format(f, short_by_one, n) == 0 && short_by_one[0] == '\0');
+    CHECK(gs_socketcand_format(f, NULL, 0) == 0);
+    free(fits);
+    free(short_by_one);
+}
+
 /* The runtime's `< frame ID SECS.USECS DATA >` for f, decoded back. */
 static void check_frame_line(const gs_frame *f)
 {
@@ -201,6 +217,7 @@ static void check_frame_line(const gs_frame *f)
     }
     p += 2u * f->len;
     CHECK(n == p + 2 && line[p] == ' ' && line[p + 1] == '>');
+    check_tight_buffers(f, n);
 }
 
 static int printable(const uint8_t *m, size_t n)
