@@ -373,8 +373,8 @@ def fuzz_target(tools: Tools, target: Target, tree: Path, work: Path, seconds: i
     binary = compile_target(tools, target, tree, work / f"{target.name}.fuzz")
     run = run_fuzzer(binary, target, target.corpus, work, seconds)
     result = TargetResult(target, run)
-    cov_bin = compile_target(tools, target, tree, work / f"{target.name}.cov", coverage=True)
     if not run.findings:
+        cov_bin = compile_target(tools, target, tree, work / f"{target.name}.cov", coverage=True)
         result.files, result.reached = measure_coverage(tools, cov_bin, target, tree, work / "corpus", work)
     if keep_corpus is not None:
         dest = keep_corpus / target.name
