@@ -18,8 +18,10 @@
  *  - a command: `< open can0 >` and `< rawmode >` answered `< ok >`, moving the state one step,
  *    `< echo >` answered `< echo >`;
  *  - the wrapper agrees: -1 exactly when refused, the frame (and nothing else) in the receive
- *    ring, the reply queued on the connection, the same state.
+ *    ring and forwarded as a `< frame >` line to another client in rawmode, the reply queued
+ *    on the connection, the same state.
  */
+#include <fcntl.h>
 #include <stddef.h>
 #include <stdint.h>
 #include <stdio.h>
@@ -264,6 +266,8 @@ static void one_message(const uint8_t *m, size_t n, int *state)
     int after;
     gs_proto_result res;
     gs_conn *c = &g_t.conns[0];
+    gs_conn *other = &g_t.conns[1];
+    uint64_t forwarded;
     int rc;
     char tok0[16];
     int is_send = decode_send(m, n, &want);
@@ -309,10 +313,14 @@ static void one_message(const uint8_t *m, size_t n, int *state)
         }
     }
 
-    /* the wrapper on a connection without a socket: replies queue, nothing is written */
+    /* the wrapper on a connection without a socket: replies queue, nothing is written; a
+     * second client in rawmode (its output to /dev/null) gets each frame forwarded */
     c->state = before;
     c->out_head = 0;
     c->out_len = 0;
+    other->out_head = 0;
+    other->out_len = 0;
+    forwarded = g_t.stats.forwarded;
     g_t.ring_head = 0;
     g_t.ring_len = 0;
     rc = gs_socketcand_line(&g_t, c, (const char *)m, n);
@@ -321,7 +329,12 @@ static void one_message(const uint8_t *m, size_t n, int *state)
     CHECK(c->out_len == r.len && memcmp(c->out + c->out_head, r.text, r.len) == 0);
     CHECK(g_t.ring_len == (res == GS_PROTO_FRAME ? 1u : 0u));
     if (res == GS_PROTO_FRAME) {
+        const char *o = other->out + other->out_head;
         CHECK(same_frame(&g_t.ring[g_t.ring_head].frame, &f));
+        CHECK(g_t.stats.forwarded == forwarded + 1u);
+        CHECK(other->out_len > 10 && memcmp(o, "< frame ", 8) == 0 && memcmp(o + other->out_len - 2, " >", 2) == 0);
+    } else {
+        CHECK(g_t.stats.forwarded == forwarded && other->out_len == 0);
     }
 }
 
@@ -339,6 +352,10 @@ int LLVMFuzzerInitialize(int *argc, char ***argv)
     for (i = 0; i < GS_TR_MAX_CLIENTS; i++) {
         g_t.conns[i].fd = -1;
     }
+    g_t.conns[1].fd = open("/dev/null", O_WRONLY);
+    CHECK(g_t.conns[1].fd >= 0);
+    g_t.conns[1].state = GS_SCD_RAW;
+    g_t.conns[1].stream = false; /* a device: written with write(), never closed on EOF */
     return 0;
 }
 
