@@ -640,9 +640,11 @@ def timer_overrun(st: Streamer, stall: Callable[[], int | None], what: str) -> f
     late = stall()
     t_back = time.perf_counter()
     first = st.wait(lambda s: True, t_back)
-    hit = st.wait(lambda s: bool(s.bits & FAULT["OVERRUN"]), t_stall)
-    assert first is not None and hit is not None, st.seen[-10:]
-    n = (hit.tick - (first.tick if late is None else late)) & 0xFFFF
+    assert first is not None, st.seen[-10:]
+    start = first.tick if late is None else late & 0xFFFF
+    hit = st.wait(lambda s: bool(s.bits & FAULT["OVERRUN"]) and s.tick >= start, t_stall)
+    assert hit is not None, st.seen[-10:]
+    n = hit.tick - start
     assert n <= 1 and hit.torques == ZERO, (n, hit)
     ms = max(0.0, hit.t - t_back) * 1000.0
     st.assisting()  # released and pressed again: the latch clears, torque flows
@@ -804,7 +806,7 @@ def test_row(runner: Runner, row: fm.Row) -> None:
 
 
 @pytest.mark.parametrize("kind", ["c", "host"])
-@pytest.mark.parametrize("row", [r for r in fm.ROWS if r.scenario in ("overrun", "sigterm")], ids=lambda r: r.name)
+@pytest.mark.parametrize("row", [r for r in fm.ROWS if r.scenario in fm.TIMED], ids=lambda r: r.name)
 def test_timed_row(kind: str, row: fm.Row, rt_bin: Path, spec: ir.Spec, binding: CanBinding) -> None:
     run = run_overrun if row.scenario == "overrun" else run_sigterm
     m = run(kind, rt_bin, spec, binding)
@@ -818,7 +820,7 @@ def _cells(text: str) -> dict[str, list[str]]:
     rows: dict[str, list[str]] = {}
     for line in block.strip().splitlines()[2:]:
         cells = [c.strip() for c in line.strip().strip("|").split(" | ")]
-        name = re.search(r"test_row\[\*-(\w+)\]", cells[-1])
+        name = re.search(r"test_(?:timed_)?row\[(?:\*-)?(\w+?)(?:-\*)?\]", cells[-1])
         assert name is not None, line
         rows[name[1]] = cells
     return rows
