@@ -546,3 +546,61 @@ def test_flood_of_sensor_ids_at_line_rate(rt: Proc, binding: CanBinding, walker:
     _safe(rep, FAULT["BAD_FRAME"], wrong.t_start, 0.05, t2)  # the first wrong length: zero torque, latched
     _tick_kept(seen, rep, t0, t3)
     _flows(rep, t3 - 0.8, t3)
+
+
+def test_parameter_change_while_walking_is_refused_and_acked_locked(rt: Proc, binding: CanBinding) -> None:
+    """A client changing a parameter mid-walk: only the live K_myo within its range applies; any
+    other parameter is refused while the enable is held, acked -3 with the value in effect."""
+    walker = Walker(rt.port, binding, rearm=False)  # the enable held throughout
+    tool = socketcand_bus(rt.port)
+    ack_id = binding.param_ack.message.frame_id
+    try:
+        _wait_torque(walker, rt)
+
+        def request(name: str, value: float) -> tuple[int, int, float]:
+            fid, data = binding.encode_param_set(name, value)
+            tool.send(can.Message(arbitration_id=fid, data=data, is_extended_id=False))
+            end = time.monotonic() + 3.0
+            while time.monotonic() < end:
+                m = tool.recv(0.1)
+                if m is not None and m.arbitration_id == ack_id:
+                    return binding.decode_param_ack(bytes(m.data))
+            raise AssertionError(f"no acknowledgement for {name}")
+
+        t0 = time.monotonic()
+        locked = request("k_double", 0.75)
+        live = request("k_myo", 12.5)
+        beyond = request("k_myo", 99.0)
+        t1 = time.monotonic()
+        seen = walker.finish()
+    finally:
+        walker.kill()
+        tool.shutdown()
+    rep = _stop(rt, seen)
+    assert locked == (binding.param_index("k_double"), -3, 0.5)  # ELOCKED, the default still in effect
+    assert live == (binding.param_index("k_myo"), 0, 12.5)
+    assert beyond == (binding.param_index("k_myo"), -2, 12.5)  # out of range: refused whatever the state
+    assert rep.bits(t0, t1) & FAULT["PARAM_REFUSED"]
+    assert (rep.log[(rep.log["t"] >= t0) & (rep.log["t"] < t1)]["enable"] == 1).all()  # locked, as it was
+
+
+def test_slcan_serves_one_host_and_refuses_another(rt_bin: Path) -> None:
+    p = Proc([str(rt_bin), "--transport", "slcan", "--listen", "127.0.0.1:0", "--tick", "timer"])
+    try:
+        host = socket.create_connection(("127.0.0.1", p.port))
+        host.settimeout(3.0)
+        host.sendall(b"O\r")
+        assert host.recv(1) == b"\r"
+        second = socket.create_connection(("127.0.0.1", p.port))
+        second.settimeout(3.0)
+        assert second.recv(16) == b"\a"  # BEL, SLCAN's error reply, then closed
+        assert _wait_eof(second, 2.0) < 1.0
+        host.sendall(b"t7AB15A\r")  # the first host still served: its frame taken
+        time.sleep(0.3)
+        second.close()
+        status, out, _ = p.stop()
+        host.close()
+    finally:
+        p.kill()
+    rep = _report(out)
+    assert status == 0 and rep["refused_full"] == 1 and rep["unknown"] == 1 and rep["accepted"] == 1
