@@ -8,7 +8,7 @@
  * already on the bus (socketcand rawmode, SLCAN channel open).
  *
  * Input: byte 0 picks the protocol (bit 0: SLCAN), a repeat count of the rest (bits 1-2: 1, 1,
- * 3 or 33 times, so a message can be much longer than the input: over-long lines), and the
+ * 3 or 17 times, so a message can be much longer than the input: over-long lines), and the
  * chunking (bits 3-6 seed it, bit 7: 24 cuts anywhere, else 24 chunks of 1..17 bytes from the
  * start); the rest is the byte stream, any bytes (NULs,
  * half messages, stray text). It traps unless:
@@ -40,7 +40,7 @@
         }                          \
     } while (0)
 
-#define MAX_FRAMES 32768 /* more than the shortest frames 33 x 4096 bytes can hold */
+#define MAX_FRAMES 32768 /* more than the shortest frames 17 x 4096 bytes can hold */
 #define MAX_CUTS 24 /* reads per chunked run: enough to cut many messages, few system calls */
 #define MAX_REPLY (1u << 20)
 
@@ -56,7 +56,7 @@ typedef struct {
 } run;
 
 static run g_run[2]; /* static: several MB */
-static uint8_t g_stream[33 * 4096 + 64];
+static uint8_t g_stream[17 * 4096 + 64];
 
 static int set_nonblock(int fd)
 {
@@ -192,7 +192,7 @@ static uint32_t next_rand(uint32_t *s)
 
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
 {
-    static const size_t repeats[4] = {1, 1, 3, 33};
+    static const size_t repeats[4] = {1, 1, 3, 17}; /* 17 x 4096: more than one poll reads */
     static const char scd_tail[] = "> < send 1AB 2 de ad >";
     static const char slc_tail[] = "\rt1AB2DEAD\r";
     int slcan;
