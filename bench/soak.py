@@ -3,9 +3,10 @@
 gaitspec-rt, built as `gaitspec build` builds it for the 1 kHz test spec, ticks on its own clock
 (`--tick timer`) and serves socketcand on 127.0.0.1; playback (`gaitspec.sim.can.playback`) plays
 the bundled recording gaitpdb_GaCo01_01 (121 s, resampled to 1 kHz, looped to fill the time) as
-the sensors' frames at their cycle times. Each loop of the recording starts with the operator's
-enable released for half a second, as a session would: a fault latched in the loop before
-(an overrun on a busy machine) is cleared and the torque ramps in again.
+the sensors' frames at their cycle times. Every 10 s the operator's enable is released for half
+a second: a fault latched since (an overrun on a busy machine latches zero torque until the
+enable is released) is cleared and the torque comes back, so that the soak keeps stepping the
+walking states and goes through the recovery again and again.
 
 What it reports, and the bounds it checks (exit status 1 when one is not met):
 
@@ -68,7 +69,8 @@ SAMPLE_EVERY_S = 1.0
 RSS_GROWTH_KIB = 64  # the bound on VmRSS growth outside the static memory: nothing is allocated after start
 CAUGHT_UP_S = 0.02  # playback has read what the runtime sent up to this long ago
 CATCH_UP_S = 120.0  # the most time given to reading a backlog after the last tick
-ENABLE_RELEASED_S = 0.5  # at the start of each loop of the recording
+ENABLE_EVERY_S = 10.0  # the enable is released this often (from the start) ...
+ENABLE_RELEASED_S = 0.5  # ... for this long
 NO_LATENCY = 4294967295  # latency_us of a tick that read no sensor frame
 
 
@@ -139,6 +141,7 @@ class SoakResult:
     deadline_misses: int
     faults: str
     latency_us: np.ndarray  # per tick that read a sensor frame
+    torque_ticks: int  # ticks that commanded torque (the others: disabled, or a fault latched)
     rss_kib: list[int]  # VmRSS at each sample
     static_kib: list[int]  # of it, the static memory's (its pages are taken as first touched)
     static_size_kib: int  # the static memory in all: text, data, bss
@@ -184,9 +187,9 @@ class SoakResult:
                 and 0 <= after <= self.misses_after_bound)
 
 
-def looped(trace: Trace, ticks: int, released_ticks: int) -> Trace:
-    """The recording repeated to `ticks` ticks, the enable released for `released_ticks` at the
-    start of each repetition; ages and reference columns repeat with it, time runs on."""
+def looped(trace: Trace, ticks: int, release_every: int, released_ticks: int) -> Trace:
+    """The recording repeated to `ticks` ticks, the enable released for `released_ticks` every
+    `release_every` ticks from the start; ages and reference columns repeat with it, time runs on."""
     reps = -(-ticks // trace.ticks)
 
     def rep(a: np.ndarray) -> np.ndarray:
@@ -194,7 +197,7 @@ def looped(trace: Trace, ticks: int, released_ticks: int) -> Trace:
 
     values = {k: rep(v) for k, v in trace.values.items()}
     enable = values["enable"]
-    for start in range(0, ticks, trace.ticks):
+    for start in range(0, ticks, release_every):
         enable[start:start + released_ticks] = 0.0
     return Trace(trace.rate_hz, np.arange(ticks) / trace.rate_hz, values,
                  {k: rep(v) for k, v in trace.ages_ms.items()}, {k: rep(v) for k, v in trace.reference.items()},
@@ -281,7 +284,7 @@ def run_soak(seconds: float, rt_priority: int = 0, work_dir: Path | None = None)
     binding = load_can_binding(spec, BINDING_1KHZ)
     recording = load_trace(spec, bundled_recording(RECORDING))
     ticks = round(seconds * spec.rate_hz)
-    trace = looped(recording, ticks, round(ENABLE_RELEASED_S * spec.rate_hz))
+    trace = looped(recording, ticks, round(ENABLE_EVERY_S * spec.rate_hz), round(ENABLE_RELEASED_S * spec.rate_hz))
     with tempfile.TemporaryDirectory(dir=work_dir) as tmp:
         binary = build_runtime(spec, binding, SPEC_1KHZ.name, BINDING_1KHZ.name, Path(tmp) / "rt").binary
         log = Path(tmp) / "soak.gsrt"
@@ -316,7 +319,8 @@ def run_soak(seconds: float, rt_priority: int = 0, work_dir: Path | None = None)
         exit_status=ses.exit_status, ticks=exit_stat(out, "ticks"),
         ticks_logged=len(df), ticks_numbered=bool((tick == np.arange(len(tick))).all()), periods=periods,
         misses_after_bound=after, deadline_misses=exit_stat(out, "deadline misses"), faults=faults,
-        latency_us=lat[lat != NO_LATENCY].astype(np.float64), rss_kib=mem.rss_kib or [-1],
+        latency_us=lat[lat != NO_LATENCY].astype(np.float64),
+        torque_ticks=int(((df["tau_l"] > 0) | (df["tau_r"] > 0)).sum()), rss_kib=mem.rss_kib or [-1],
         static_kib=mem.static_kib or [-1], static_size_kib=mem.static_size_kib, fds=mem.fds or [-1],
         playback_timing=result.lateness if result else "-", playback_error=ses.error)
 
@@ -353,6 +357,9 @@ def figures(r: SoakResult) -> list[Figure]:
         Figure("soak.ticks", "ticks the runtime ran", float(r.ticks), "ticks", "every tick logged",
                r.every_tick_logged, f"{r.ticks_logged} logged; {r.ticks} ran + {r.deadline_misses} missed "
                f"= {r.ticks + r.deadline_misses} of {r.periods} periods; faults seen: {r.faults}"),
+        Figure("soak.torque_ticks", "ticks that commanded torque", float(r.torque_ticks), "ticks",
+               note=f"the others: the enable released ({ENABLE_RELEASED_S:g} s every {ENABLE_EVERY_S:g} s), or a "
+               "fault latched until the next release"),
         Figure("soak.deadline_misses", "deadline misses (each an OVERRUN, zero torque)", float(r.deadline_misses),
                "ticks", note=sched),
         Figure("soak.latency_p50_us", "sensor frame read -> commands sent, p50", p50, "us",

@@ -44,7 +44,7 @@ def test_soak_loses_nothing_and_does_not_grow(tmp_path: Path) -> None:
     assert r.ticks_logged == r.ticks and r.ticks_numbered and r.every_tick_logged
     assert r.ticks + r.deadline_misses >= r.periods >= SECONDS * 1000
     # reported, whatever their value on a shared machine
-    assert r.deadline_misses >= 0 and r.latency_us.size > 0
+    assert r.deadline_misses >= 0 and r.latency_us.size > 0 and r.torque_ticks >= 0
     keys = {f.key: f for f in figs}
     for key in ("soak.deadline_misses", "soak.latency_p50_us", "soak.latency_p99_us", "soak.latency_max_us"):
         value = keys[key].value
@@ -52,14 +52,14 @@ def test_soak_loses_nothing_and_does_not_grow(tmp_path: Path) -> None:
     assert verdict(figs) == 0
 
 
-def test_the_recording_loops_with_the_enable_released_at_each_start() -> None:
+def test_the_recording_loops_with_the_enable_released_now_and_then() -> None:
     spec = load_spec(Path(__file__).resolve().parent / "specs" / "carry_assist_1khz.yaml")
     rec = load_trace(spec, bundled_recording("gaitpdb_GaCo01_01.csv")).slice(0, 2000)
-    t = looped(rec, 5000, 300)
+    t = looped(rec, 5000, 1500, 300)
     assert t.ticks == 5000 and np.allclose(np.diff(t.time_s), 1e-3)
     enable = t.values["enable"]
-    for start in (0, 2000, 4000):
-        assert (enable[start:start + 300] == 0).all() and (enable[start + 300:start + 2000] == 1).all()
+    for start in (0, 1500, 3000, 4500):
+        assert (enable[start:start + 300] == 0).all() and (enable[start + 300:start + 1500] == 1).all()
     assert np.array_equal(t.values["fsr_l"][2500], rec.values["fsr_l"][500])
     assert np.array_equal(t.ages_ms["emg"][4100], rec.ages_ms["emg"][100])
     assert (rec.values["enable"] == 1).all()  # the recording itself is left as it was
