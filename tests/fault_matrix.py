@@ -33,6 +33,7 @@ class Row:
     bound: tuple[str, ...] = ("0",)  # terms summed: "fresh_ms:INPUT", "fault_bound_ms", "tick", "0"
     bits: tuple[str, ...] = ()  # status bits the reaction raises (none: no fault)
     framework: str = "foot_sensors"
+    binding: str = "own"  # the CAN binding: own drive frames, or "ak" (both hips AK80-9 in MIT mode)
     how: dict[str, Any] = field(default_factory=dict)  # the scenario's arguments
     deterministic: bool = True  # SYNC-mode ticks, the same in every run
     only: tuple[str, ...] = ("c", "host")  # runtimes the row runs on; others say why not
@@ -96,6 +97,22 @@ ROWS: list[Row] = [
     _stop("hip_vel_r", "actuators_velocity"),
     _stop("hip_vel_l", "foot_sensors", needed=False),
     _stop("fsr_l", "actuators_velocity", needed=False),
+    Row("ak_reply_stops_motor_1", "AK drive 1's replies stop (AK binding, actuators_velocity)",
+        "the AK_Reply page of motor 1 (left hip) no longer sent; motor 2's still sent",
+        "as stream_stops_fsr_l: hip_vel_l ages, gait `fault`, zero torque (AK code nearest 0), STEP_FAULT",
+        "stop", bound=("fresh_ms:hip_vel_l", "fault_bound_ms"), bits=(STEP,), framework="actuators_velocity",
+        binding="ak", how={"input": "hip_vel_l", "page": 1}),
+    Row("ak_reply_stops_motor_2", "AK drive 2's replies stop (AK binding, actuators_velocity)",
+        "the AK_Reply page of motor 2 (right hip) no longer sent", "as ak_reply_stops_motor_1, for hip_vel_r",
+        "stop", bound=("fresh_ms:hip_vel_r", "fault_bound_ms"), bits=(STEP,), framework="actuators_velocity",
+        binding="ak", how={"input": "hip_vel_r", "page": 2}),
+    Row("ak_reply_unknown_motor", "a reply of a motor the binding does not name (AK binding)",
+        "AK_Reply pages of motor 3 every tick for 20 ticks",
+        "not ours: ignored and counted, no fault bit, torque as the model", "extra_frame",
+        framework="actuators_velocity", binding="ak", how={"frame": ("hip_vel_l", b"\x03" + bytes(7))}),
+    Row("ak_reply_wrong_dlc", "wrong DLC on a drive reply (AK binding)", "an AK_Reply of motor 1 with 4 bytes (8 due)",
+        "as wrong_dlc_emg", "extra_frame", bits=(BAD_FRAME,), framework="actuators_velocity", binding="ak",
+        how={"frame": ("hip_vel_l", b"\x01\x80\x00\x80")}),
     # ---- timing of frames
     Row("late_within_fresh", "fsr_l frames late, within fresh_ms",
         "every fsr_l frame sent 3 ticks (30 ms) after its time, for 20 ticks",

@@ -36,7 +36,7 @@ import can
 import pytest
 
 from gaitspec import ir
-from gaitspec.can import CanBinding, load_can_binding
+from gaitspec.can import CanBinding, CanStatus, load_can_binding
 from gaitspec.frontend import load_spec
 from gaitspec.semantics import ms_to_ticks
 from gaitspec.sim.can.bus import open_bus
@@ -51,7 +51,9 @@ from .runtime_peer import FAULT, ModelPeer, RtPeer, TickFrames, build_rt, gait_i
 from .runtime_procs import Proc
 
 SPEC = ROOT / "spec" / "carry_assist.yaml"
-BINDING = ROOT / "spec" / "bindings" / "can_carry_assist.yaml"
+BINDINGS = {"own": ROOT / "spec" / "bindings" / "can_carry_assist.yaml",  # own drive frames (the default)
+            "ak": ROOT / "spec" / "bindings" / "can_carry_assist_ak.yaml"}  # both hips AK80-9 in MIT mode
+BINDING = BINDINGS["own"]
 DOC = ROOT / "docs" / "robustness.md"
 LATCHING = FAULT["OVERRUN"] | FAULT["TRANSPORT"] | FAULT["BAD_FRAME"]  # the supervisor's own faults
 ZERO = {"left": 0.0, "right": 0.0}
@@ -139,17 +141,21 @@ class Tick:
     bits: int
     state: str
     acks: list[tuple[int, int, float]]
+    zero: dict[str, float]  # zero torque as the bus carries it (an AK drive's code nearest 0)
 
     @property
     def safe(self) -> bool:
-        return self.torques == ZERO
+        return self.torques == self.zero
 
 
 class Runner:
     """A runtime (either kind) and the reference model fed the same frames."""
 
-    def __init__(self, kind: str, peer: RtPeer, spec: ir.Spec, binding: CanBinding) -> None:
+    def __init__(self, kind: str, peer: RtPeer, spec: ir.Spec, binding: CanBinding, make: Callable[[], Runner]) -> None:
         self.kind, self.peer, self.spec, self.b = kind, peer, spec, binding
+        self.make = make  # a fresh runtime of the same kind and binding
+        self.zero = {k: v for fid, data in binding.encode_safe(CanStatus()) for k, v in
+                     binding.decode_commands(fid, data).items()}
         self.model = ModelPeer(spec, binding)
         self.framework = "foot_sensors"
         self.states = [s.name for s in binding.status_machine.states]
@@ -177,11 +183,11 @@ class Runner:
         bits = int(t.status.fault_bits)
         state = self.states[int(t.status.gait_state)]
         if bits & LATCHING:
-            assert t.torques == ZERO, f"{self.kind} tick {k}: a latched fault {bits:#x} with torque {t.torques}"
+            assert t.torques == self.zero, f"{self.kind} tick {k}: a latched fault {bits:#x} with torque {t.torques}"
         else:
             assert t.torques == self.model.commands(outs), f"{self.kind} tick {k}: {t.torques} vs the model"
         assert state == states["gait"], f"{self.kind} tick {k}: gait {state}, the model {states['gait']}"
-        return Tick(k, t.torques, bits, state, t.acks)
+        return Tick(k, t.torques, bits, state, t.acks, self.zero)
 
     def unheard(self, frames: list[Frame]) -> None:
         """A tick whose frames the runtime cannot send (its transport is down): no reply awaited."""
@@ -326,6 +332,8 @@ def run_reorder_ticks(r: Runner, row: fm.Row) -> fm.Measured:
 
 def run_extra_frame(r: Runner, row: fm.Row) -> fm.Measured:
     inp, data = row.how["frame"]
+    if not row.bits:  # a frame that is not ours: every tick, and nothing changes
+        return no_fault(r.walk(20, lambda j, fr: [*fr, (r.id_of(inp), data)]))
     k0 = r.peer.k
     ticks = [r.tick([*r.frames(), (r.id_of(inp), data)])]
     ticks += r.walk(3)
@@ -446,7 +454,7 @@ def run_enable_stale(r: Runner, row: fm.Row) -> fm.Measured:
 
 def run_enable_at_start(r: Runner, row: fm.Row) -> fm.Measured:
     """A fresh runtime of the same kind, so that the enable is held from its first tick."""
-    fresh = new_runner(r)
+    fresh = r.make()
     try:
         missing = row.how["missing"]
         drop = drop_frames(fresh, missing, None) if missing else (lambda j, fr: fr)
@@ -495,7 +503,7 @@ def run_transport(r: Runner, row: fm.Row) -> fm.Measured:
 
 def run_recv_error(r: Runner, row: fm.Row) -> fm.Measured:
     """A fresh host runtime (this one does not come back)."""
-    fresh = new_runner(r)
+    fresh = r.make()
     try:
         assert isinstance(fresh.peer, HostPeer)
         fresh.reset()
@@ -504,7 +512,7 @@ def run_recv_error(r: Runner, row: fm.Row) -> fm.Measured:
         t = fresh.peer.decode(fresh.peer.recv_frames(lambda got: fresh.peer.decode(got).heartbeat is not None))
         fresh.peer.thread.join(5)
         assert not fresh.peer.thread.is_alive()  # the run ended
-        assert t.torques == ZERO and t.status is not None and t.status.fault_bits & mask(row.bits)
+        assert t.torques == fresh.zero and t.status is not None and t.status.fault_bits & mask(row.bits)
         assert t.heartbeat == 4  # stopped
         res = fresh.peer.host.result
         assert res.ticks == ran and res.transport_failed and "transport" in res.faults_seen
@@ -708,7 +716,7 @@ class StallStepper(CStepper):
 
 def run_sigterm(kind: str, rt_bin: Path, spec: ir.Spec, binding: CanBinding) -> fm.Measured:
     if kind == "c":
-        r = Runner("c", RtPeer(rt_bin, binding), spec, binding)
+        r = Runner("c", RtPeer(rt_bin, binding), spec, binding, lambda: r)
         try:
             r.reset()
             t_kill = time.perf_counter()
@@ -762,47 +770,62 @@ def binding(spec: ir.Spec) -> CanBinding:
 
 
 @pytest.fixture(scope="module")
-def rt_bin(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    return build_rt(tmp_path_factory.mktemp("rt"), SPEC, BINDING)
+def rt_bins(tmp_path_factory: pytest.TempPathFactory) -> Callable[[str], Path]:
+    """gaitspec-rt built for a binding, once."""
+    built: dict[str, Path] = {}
+
+    def get(name: str) -> Path:
+        if name not in built:
+            built[name] = build_rt(tmp_path_factory.mktemp(f"rt-{name}"), SPEC, BINDINGS[name])
+        return built[name]
+
+    return get
 
 
-_fresh: dict[str, Callable[[], Runner]] = {}
+@pytest.fixture(scope="module")
+def rt_bin(rt_bins: Callable[[str], Path]) -> Path:
+    return rt_bins("own")
 
 
-def new_runner(r: Runner) -> Runner:
-    return _fresh[r.kind]()
+@pytest.fixture(scope="module")
+def runners(rt_bins: Callable[[str], Path], spec: ir.Spec) -> Iterator[Callable[[str, str], Runner]]:
+    """One runtime of each kind and binding, shared by the rows, made when a row first needs it."""
+    made: dict[tuple[str, str], Runner] = {}
+    bindings: dict[str, CanBinding] = {}
 
+    def make(kind: str, name: str) -> Runner:
+        b = bindings.setdefault(name, load_can_binding(spec, BINDINGS[name]))
+        peer = RtPeer(rt_bins(name), b) if kind == "c" else HostPeer(spec, b)
+        return Runner(kind, peer, spec, b, lambda: make(kind, name))
 
-@pytest.fixture(scope="module", params=["c", "host"])
-def runner(request: pytest.FixtureRequest, rt_bin: Path, spec: ir.Spec, binding: CanBinding) -> Iterator[Runner]:
-    kind = str(request.param)
+    def get(kind: str, name: str) -> Runner:
+        if (kind, name) not in made:
+            made[(kind, name)] = make(kind, name)
+        return made[(kind, name)]
 
-    def make() -> Runner:
-        peer = RtPeer(rt_bin, binding) if kind == "c" else HostPeer(spec, binding)
-        return Runner(kind, peer, spec, binding)
-
-    _fresh[kind] = make
-    r = make()
     try:
-        yield r
+        yield get
     finally:
-        if isinstance(r.peer, HostPeer):
-            r.peer.close()
-        else:
-            r.peer.proc.kill()
-            r.peer.bus.shutdown()
+        for r in made.values():
+            if isinstance(r.peer, HostPeer):
+                r.peer.close()
+            else:
+                r.peer.proc.kill()
+                r.peer.bus.shutdown()
 
 
-@pytest.mark.parametrize("row", [r for r in fm.ROWS if r.scenario in SCENARIOS], ids=lambda r: r.name)
-def test_row(runner: Runner, row: fm.Row) -> None:
-    if runner.kind not in row.only:
+@pytest.mark.parametrize(("kind", "row"), [(k, r) for k in ("c", "host") for r in fm.ROWS if r.scenario in SCENARIOS],
+                         ids=[f"{k}-{r.name}" for k in ("c", "host") for r in fm.ROWS if r.scenario in SCENARIOS])
+def test_row(kind: str, row: fm.Row, runners: Callable[[str, str], Runner]) -> None:
+    runner = runners(kind, row.binding)
+    if kind not in row.only:
         assert row.not_run
         if row.scenario == "nan":  # the reason, checked: no input signal of the DBC can hold a NaN
             assert not any(s.is_float for m in runner.b.db.messages for s in m.signals if m.senders != ["Controller"]
                            and m.frame_id != runner.b.param_set.message.frame_id)
         return
     runner.reset(row.framework)
-    RESULTS[(runner.kind, row.name)] = SCENARIOS[row.scenario](runner, row)
+    RESULTS[(kind, row.name)] = SCENARIOS[row.scenario](runner, row)
 
 
 @pytest.mark.parametrize("kind", ["c", "host"])
