@@ -393,7 +393,13 @@ def main(argv: list[str] | None = None) -> int:
     seconds = args.seconds if args.seconds is not None else 60.0 * (args.minutes if args.minutes is not None else 10.0)
     if seconds < WARMUP_S + 2 * SAMPLE_EVERY_S:
         ap.error(f"the soak needs more than the {WARMUP_S:g} s warm-up: give at least {WARMUP_S + 2 * SAMPLE_EVERY_S:g} s")
-    figs = figures(run_soak(seconds, args.rt_priority))
+    if not 0 <= args.rt_priority <= 99:
+        ap.error(f"--rt-priority must be 1..99 (0: the default scheduler), not {args.rt_priority}")
+    try:
+        figs = figures(run_soak(seconds, args.rt_priority))
+    except RuntimeError as exc:  # the runtime did not build or start (SCHED_FIFO not allowed, say)
+        print(f"soak: {exc}", file=sys.stderr)
+        return 1
     print(dumps(figs) if args.json else format_table(figs))
     return verdict(figs)
 
