@@ -37,7 +37,6 @@ from .runtime_procs import Proc
 ROOT = Path(__file__).resolve().parents[1]
 SPEC = ROOT / "spec" / "carry_assist.yaml"
 BINDING = ROOT / "spec" / "bindings" / "can_carry_assist.yaml"
-ZERO = {"left": 0.0, "right": 0.0}
 HOSTILE_BITS = FAULT["TRANSPORT"] | FAULT["BAD_FRAME"]  # what a hostile client must not cause, unless said
 LINE_RATE = 17000  # frames/s: 1 Mbit/s classic CAN carries 8,000 to 17,000
 
