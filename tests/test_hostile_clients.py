@@ -99,6 +99,8 @@ def _report(out: str) -> dict[str, int]:
         "closed_partial": r"unfinished message (\d+),",
         "closed_stalled": r"stalled reader (\d+)$",
         "misses": r"^deadline misses: (\d+)$",
+        "params_applied": r"^params: applied (\d+),",
+        "params_refused": r"^params: applied \d+, refused (\d+)$",
     }
     got: dict[str, int] = {}
     for name, pat in pats.items():
@@ -580,6 +582,7 @@ def test_parameter_change_while_walking_is_refused_and_acked_locked(rt: Proc, bi
     assert live == (binding.param_index("k_myo"), 0, 12.5)
     assert beyond == (binding.param_index("k_myo"), -2, 12.5)  # out of range: refused whatever the state
     assert rep.bits(t0, t1) & FAULT["PARAM_REFUSED"]
+    assert (rep["params_applied"], rep["params_refused"]) == (1, 2)
     assert (rep.log[(rep.log["t"] >= t0) & (rep.log["t"] < t1)]["enable"] == 1).all()  # locked, as it was
 
 
