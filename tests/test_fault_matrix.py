@@ -407,6 +407,7 @@ def run_param(r: Runner, row: fm.Row) -> fm.Measured:
     assert t.bits == mask(row.bits) and not t.safe  # the torque goes on, as the model's
     assert all(x.bits == 0 for x in r.walk(3))  # the bit says "refused since the last tick" only
     if rc == -3:  # locked only while enabled: released, the same request applies
+        assert default is not None
         for _ in range(4):
             r.tick(r.frames(enable=False))
         ok = r.tick([*r.frames(enable=False), r.b.encode_param_set(name, value)], params={name: value})
@@ -538,7 +539,8 @@ def run_sync_overrun(r: Runner, row: fm.Row) -> fm.Measured:
         r.peer.proc.p.send_signal(signal.SIGCONT)
     msgs = r.peer.recv_frames(lambda got: sum(r.b.decode_frame(m.arbitration_id, bytes(m.data)).kind == "status"
                                               for m in got) == n_ticks)
-    ticks, group = [], []
+    ticks: list[Tick] = []
+    group: list[can.Message] = []
     for m in msgs:  # a tick's commands come before its status
         group.append(m)
         if r.b.decode_frame(m.arbitration_id, bytes(m.data)).kind == "status":
