@@ -538,12 +538,18 @@ def test_flood_of_sensor_ids_at_line_rate(rt: Proc, binding: CanBinding, walker:
     print(f"flood {good.rate:.0f}, wrong length {wrong.rate:.0f} frames/s")
     assert good.rate >= 8000 and wrong.rate >= 8000, (good.rate, wrong.rate)
     assert rep["received"] >= good.sent + wrong.sent and rep["dropped_ring"] == 0
-    clean = set(np.round(rep.torque(t_clean, t0), 3).tolist())
-    during = set(np.round(rep.torque(t0, t1), 3).tolist())
-    bits = rep.bits(t0, t1)
-    assert bits & HOSTILE_BITS == 0
-    if bits == 0:  # no late tick latched a fault: exactly the clean walk's commands
-        assert during <= clean | {0.0}, (during, clean)
+    assert rep.bits(t0, t1) & HOSTILE_BITS == 0
+    # every tick without a fault (a late tick or a late walker may latch one on this machine)
+    # commands what the clean walk commanded: the flood changed nothing
+    log = rep.log
+    ok = log["fault_bits"] == 0
+    tau = np.round(np.maximum(log["tau_l"], log["tau_r"]).to_numpy(), 3)
+    clean = set(tau[ok & (log["t"] >= t_clean) & (log["t"] < t0)].tolist())
+    flooded = (log["t"] >= t0) & (log["t"] < t1)
+    during = tau[ok & flooded]
+    assert len(clean) >= 2 and len(during) >= 20, (clean, len(during))  # not a vacuous check
+    assert set(during.tolist()) <= clean, (set(during.tolist()), clean)
+    print(f"sensor flood: {len(during)} of {flooded.sum()} ticks without a fault, torques {sorted(set(during.tolist()))}")
     _safe(rep, FAULT["BAD_FRAME"], wrong.t_start, 0.05, t2)  # the first wrong length: zero torque, latched
     _tick_kept(seen, rep, t0, t3)
     _flows(rep, t3 - 0.8, t3)
