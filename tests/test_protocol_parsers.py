@@ -106,6 +106,8 @@ def test_socketcand_handshake_and_commands(parser: Path) -> None:
             ("scd", GREETED, b"< echo >"),
             ("scd", RAW, b"< echo >"),
             ("scd", GREETED, b"< send 123 1 aa >"),
+            ("scd", OPEN, b"< send 123 2 11 >"),
+            ("scd", GREETED, b"garbage"),
         ],
     )
     want = [
@@ -118,6 +120,8 @@ def test_socketcand_handshake_and_commands(parser: Path) -> None:
         (DONE, GREETED, b"< echo >"),
         (DONE, RAW, b"< echo >"),
         (REFUSED, GREETED, b"< error unknown command >"),  # no frames before the bus is open
+        (REFUSED, OPEN, b""),  # a bad send gets no reply in any state
+        (REFUSED, GREETED, b""),  # nor does text outside `< >`
     ]
     assert [(p.result, p.state, p.reply) for p in got] == want
     assert all(p.frame is None for p in got)
