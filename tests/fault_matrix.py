@@ -231,6 +231,9 @@ ROWS: list[Row] = [
         "the run ends with exit status 1", "recv_error", bits=(SHUTDOWN,), only=("host",),
         not_run="no receive error a client can cause (a lost client is the row above); a socket or device error "
                 "ends gaitspec-rt the same way, with exit status 1"),
+    Row("sync_stops", "the SYNC stops (SYNC mode)", "sensor frames go on for 30 ticks' time (300 ms) without a SYNC",
+        "no tick: nothing is sent, no command and no heartbeat, so the drives stop on their heartbeat timeout; "
+        "ticks resume with the next SYNC (SYNC time stands still meanwhile: no input ages)", "sync_stops"),
     Row("sync_overrun", "tick overrun in SYNC mode (the runtime a tick behind the bus)",
         "gaitspec-rt stopped (SIGSTOP) while 3 ticks' frames and SYNCs arrive, then SIGCONT",
         "the first queued SYNC runs its tick as usual; each SYNC already read before the last tick's frames "

@@ -522,6 +522,22 @@ def run_recv_error(r: Runner, row: fm.Row) -> fm.Measured:
     return fm.Measured(0, note="no tick after the error")
 
 
+def run_sync_stops(r: Runner, row: fm.Row) -> fm.Measured:
+    k = r.peer.k
+    heard: list[can.Message] = []
+    for j in range(30):  # the sensors keep sending at their rate, the SYNC master is gone
+        fr = r.frames(values(k + j))
+        r.model.saw(fr, k)  # stamped with the tick they come before, as any frame before a SYNC
+        r.peer.send(fr)
+        end = time.monotonic() + 1.0 / r.spec.rate_hz
+        while (left := end - time.monotonic()) > 0:
+            m = r.peer.bus.recv(left)
+            if m is not None:
+                heard.append(m)
+    assert not heard, f"frames without a SYNC: {heard[:3]}"
+    return no_fault(r.walk(10))  # the next SYNC ticks as before
+
+
 def run_sync_overrun(r: Runner, row: fm.Row) -> fm.Measured:
     n_ticks = 3
     k0 = r.peer.k
@@ -562,6 +578,7 @@ SCENARIOS: dict[str, ScenarioFn] = {
     "values": run_values, "param": run_param, "nan": run_nan, "enable_stale": run_enable_stale,
     "enable_at_start": run_enable_at_start, "enable_stale_latch": run_enable_stale_latch, "transport": run_transport,
     "recv_error": run_recv_error, "sync_overrun": run_sync_overrun,
+    "sync_stops": run_sync_stops,
 }
 
 
