@@ -33,6 +33,7 @@ from gaitspec.sim.traces.tracefile import bundled_recording, load_trace
 
 from .conftest import DEFAULT_SPEC, ROOT, spec_from
 from .runtime_peer import FAULT, ModelPeer, RtPeer, build_rt, run_compared, walk
+from .test_host_supervisor import walking
 from .test_spec_errors import BASE, _expected_loc, headers
 
 BINDING = ROOT / "spec" / "bindings" / "can_carry_assist.yaml"
@@ -201,12 +202,6 @@ def test_firmware_core_locks_as_the_linux_runtime(rt_bin: Path, binding: CanBind
 # ---------------------------------------------------------------- the Python supervisor
 
 
-def walking(enable: bool = True) -> tuple[dict[str, Any], dict[str, int]]:
-    values: dict[str, Any] = {"fsr_l": [200.0] * 8, "fsr_r": [200.0] * 8, "hip_vel_l": 0.0, "hip_vel_r": 0.0,
-                              "emg": 0.5, "enable": 1.0 if enable else 0.0}
-    return values, dict.fromkeys(values, 0)
-
-
 @pytest.fixture(params=["model", "c"])
 def sup(request: pytest.FixtureRequest, default_spec: ir.Spec) -> Supervisor:
     stepper = ModelStepper(default_spec) if request.param == "model" else CStepper(default_spec)
@@ -277,9 +272,9 @@ def test_c_runtime_and_python_supervisor_give_identical_acks(rt: RtPeer, binding
     session = _random_session(spec, seed=12, ticks=160)
     period_us = round(1e6 / spec.rate_hz)
     sides: dict[str, tuple[Supervisor, InputTable]] = {}
-    for name, stepper in (("c", CStepper(spec)), ("model", ModelStepper(spec))):
-        st: Stepper = stepper
-        sides[name] = (Supervisor(spec, st, fault_bits(), binding.status_machine.name), InputTable(spec))
+    steppers: list[tuple[str, Stepper]] = [("c", CStepper(spec)), ("model", ModelStepper(spec))]
+    for name, stepper in steppers:
+        sides[name] = (Supervisor(spec, stepper, fault_bits(), binding.status_machine.name), InputTable(spec))
     codes: set[int] = set()
     for k, (enable, reqs) in enumerate(session):
         frames = [*binding.encode_inputs(walk(k, enable=enable), k),
