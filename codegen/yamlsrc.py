@@ -65,6 +65,9 @@ Node = Scalar | Seq | Map
 # Numbers that YAML 1.1 leaves as strings: exponents without a dot or without a sign.
 _NUMBERLIKE = re.compile(r"^[-+]?(\d[\d_]*\.?[\d_]*|\.\d[\d_]*)[eE][-+]?\d+$")
 MAX_DEPTH = 64  # nesting of YAML collections; a spec needs 5 (frontend.LIMITS.yaml_depth)
+# Values once aliases are expanded (the default spec has about 700): an alias repeats the whole
+# value it names, so ten lines of aliases of aliases can stand for 10^10 values.
+MAX_NODES = 20_000
 
 
 def _yaml_float(text: str) -> str:
@@ -109,14 +112,21 @@ def _scalar_value(node: yaml.ScalarNode) -> str | int | float | bool | None:
             return float("-inf")
         if low == ".nan":
             return float("nan")
-        return float(low)
+        try:
+            return float(low)
+        except ValueError:  # an explicit !!float tag on text: the text, refused where a number is wanted
+            return text
     return text
 
 
-def _convert(file: str, node: yaml.Node, depth: int = 0) -> Node:
+def _convert(file: str, node: yaml.Node, depth: int = 0, count: list[int] | None = None) -> Node:
     loc = _loc(file, node)
     if depth > MAX_DEPTH:
         raise SpecError(loc, f"the YAML nests collections more than {MAX_DEPTH} deep")
+    count = count if count is not None else [0]
+    count[0] += 1
+    if count[0] > MAX_NODES:
+        raise SpecError(loc, f"the YAML holds more than {MAX_NODES} values once its aliases are expanded")
     if isinstance(node, yaml.ScalarNode):
         offset: int | None = 0
         if node.style in ("'", '"'):
@@ -125,11 +135,11 @@ def _convert(file: str, node: yaml.Node, depth: int = 0) -> Node:
             offset = None
         return Scalar(_scalar_value(node), loc, offset, str(node.value), node.style in (None, ""))
     if isinstance(node, yaml.SequenceNode):
-        return Seq([_convert(file, item, depth + 1) for item in node.value], loc)
+        return Seq([_convert(file, item, depth + 1, count) for item in node.value], loc)
     if isinstance(node, yaml.MappingNode):
         out = Map(loc=loc)
         for key_node, value_node in node.value:
-            key = _convert(file, key_node, depth + 1)
+            key = _convert(file, key_node, depth + 1, count)
             if not isinstance(key, Scalar) or not isinstance(key.value, (str, int, float, bool)):
                 raise SpecError(key.loc, "mapping keys must be plain names")
             # A key is a name as written: `on:` names 'on', not the boolean YAML 1.1 reads.
@@ -137,7 +147,7 @@ def _convert(file: str, node: yaml.Node, depth: int = 0) -> Node:
             if name in out.entries:
                 first = out.entries[name][0].loc
                 raise SpecError(key.loc, f"duplicate key '{name}' (first defined at line {first.line})")
-            out.entries[name] = (key, _convert(file, value_node, depth + 1))
+            out.entries[name] = (key, _convert(file, value_node, depth + 1, count))
         return out
     raise SpecError(loc, f"unsupported YAML node {node.tag}")
 

@@ -134,7 +134,7 @@ def duration(ctx: Context, node: Node, where: Loc) -> ir.Duration:
     """A time in ms: a literal or a real parameter with unit ms."""
     s = scalar(node, "duration", where)
     if isinstance(s.value, (int, float)) and not isinstance(s.value, bool):
-        v = float(s.value)
+        v = float(s.value) if not isinstance(s.value, int) or abs(s.value) <= 600001 else math.inf
         if not (0 <= v <= 600000) or math.isnan(v):
             raise SpecError(s.loc, "durations must be within [0, 600000] ms")
         return ir.Duration(v, None, s.loc)

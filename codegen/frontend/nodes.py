@@ -11,7 +11,7 @@ from ..units import DIMENSIONLESS, Unit, parse_unit
 from ..yamlsrc import Map, Node, Scalar, Seq
 from .limits import FLOAT32_MAX, finite_in
 
-IDENT = re.compile(r"^[a-z][a-z0-9_]*$")
+IDENT = re.compile(r"^[a-z][a-z0-9_]*\Z")  # \Z: `$` would let a trailing newline through
 # Names that would collide with C, Python or the expression language.
 RESERVED = {
     "auto", "break", "case", "char", "const", "continue", "default", "do", "double", "else",
@@ -60,7 +60,10 @@ def number(node: Node | None, what: str, loc: Loc, real: str = "float64") -> flo
                                    f"{str(s.value).lower()}")
         v = float(str(s.value))  # too large as well as read as text: the range is the message
     else:
-        v = float(s.value)
+        try:
+            v = float(s.value)
+        except OverflowError:  # an integer beyond any float: the range message below
+            v = math.inf
     if math.isnan(v):
         raise SpecError(s.loc, f"{what} must not be NaN")
     if math.isinf(v) and s.raw.lower().lstrip("+-") == ".inf":

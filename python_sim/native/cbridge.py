@@ -218,13 +218,14 @@ def _load(so: Path, modname: str) -> Any:
     return mod
 
 
-def build_many(specs: Sequence[ir.Spec]) -> dict[str, CModel]:
-    """Compile many specs into one cffi extension (one build); returns spec name -> model."""
+def build_many(specs: Sequence[ir.Spec], flags: Sequence[str] = ()) -> dict[str, CModel]:
+    """Compile many specs into one cffi extension (one build); returns spec name -> model.
+    `flags` are added to the compiler line of the generated sources (warnings, say)."""
     names = [s.name for s in specs]
     if len(set(names)) != len(names):
         raise ValueError("specs built together need distinct names")
     files = _sources(specs)
-    defines = sorted(f"-D{s.name.upper()}_CHECK_INVARIANTS=1" for s in specs)
+    defines = sorted(f"-D{s.name.upper()}_CHECK_INVARIANTS=1" for s in specs) + list(flags)
     key = _key(files, defines)
     if key in _LOADED:
         return _LOADED[key]
