@@ -56,7 +56,7 @@ BINDINGS = {"own": ROOT / "spec" / "bindings" / "can_carry_assist.yaml",  # own 
 BINDING = BINDINGS["own"]
 DOC = ROOT / "docs" / "robustness.md"
 LATCHING = FAULT["OVERRUN"] | FAULT["TRANSPORT"] | FAULT["BAD_FRAME"]  # the supervisor's own faults
-ZERO = {"left": 0.0, "right": 0.0}
+ZERO = {"left": 0.0, "right": 0.0}  # zero torque in the own drive frames (the timed rows use them)
 RESULTS: dict[tuple[str, str], fm.Measured] = {}  # (runtime, row) -> measured, filled as the rows run
 _channels = itertools.count()
 
@@ -735,7 +735,7 @@ class StallStepper(CStepper):
 
 def run_sigterm(kind: str, rt_bin: Path, spec: ir.Spec, binding: CanBinding) -> fm.Measured:
     if kind == "c":
-        r = Runner("c", RtPeer(rt_bin, binding), spec, binding, lambda: r)
+        r = Runner("c", RtPeer(rt_bin, binding), spec, binding, lambda: pytest.fail("no second runtime here"))
         try:
             r.reset()
             t_kill = time.perf_counter()
