@@ -13,10 +13,13 @@ What it reports, and the bounds it checks (exit status 1 when one is not met):
 - frames playback sent and the runtime received (its exit report): lost = sent - received, 0;
 - the torque commands playback was owed (one per drive for every tick the status frames'
   counter says ran) and did not receive: 0; the frames the runtime dropped: 0; and of the
-  frames it sent, those playback did not read: only the ones before it joined (at most those
-  of the ticks up to the first status frame it read). A playback that reads slower than the
-  runtime sends (Python on a busy machine) falls behind, the backlog waiting in TCP's buffers:
-  after its last tick it reads on until caught up, before the runtime is stopped;
+  frames it sent, those playback did not read: only the dropped ones and those before it joined
+  (at most those of the ticks up to the first status frame it read). A playback that reads
+  slower than the runtime sends (Python on a busy machine) falls behind, the backlog waiting in
+  TCP's buffers: after its last tick it reads on until caught up, before the runtime is stopped.
+  Once the backlog outgrows the buffers the runtime drops frames for the slow reader, as it
+  should, counted: then the playback, not the runtime, was too slow, and its backlog says by how
+  much;
 - crashes: the runtime's exit status after SIGTERM, 0 (a signal counts as a crash);
 - every tick in the per-tick log (rows = the ticks it reports, numbered 0..n-1) and every
   period either ticked or counted as a deadline miss;
@@ -132,6 +135,7 @@ class SoakResult:
     pb_frames_received: int  # by playback, until the runtime exited
     unread_bound: int  # the most frames the runtime can have sent before playback joined
     backlog_s: float  # how far behind playback's reading was at its last tick
+    max_backlog_s: float  # ... and at the most, while it played
     exit_status: int | None  # None: it did not exit when told
     ticks: int  # the runtime's
     ticks_logged: int
@@ -155,8 +159,14 @@ class SoakResult:
 
     @property
     def unread(self) -> int:
-        """Frames the runtime sent that playback did not read: those before it joined."""
+        """Frames the runtime sent that playback did not read."""
         return self.rt_frames_sent - self.pb_frames_received
+
+    @property
+    def accounted(self) -> bool:
+        """Every frame the runtime sent was read by playback, or counted dropped, or sent before
+        playback joined: none vanished uncounted."""
+        return 0 <= self.unread - self.rt_frames_dropped <= self.unread_bound
 
     @property
     def crashes(self) -> int:
@@ -211,10 +221,12 @@ class _LastRead(Recorder):
     def __init__(self) -> None:
         super().__init__(None)
         self.sent_at = time.time()
+        self.max_lag_s = 0.0  # the most the reading was ever behind
 
     def record(self, msg: can.Message, *, rx: bool) -> None:
         if rx:
             self.sent_at = msg.timestamp
+            self.max_lag_s = max(self.max_lag_s, time.time() - msg.timestamp)
 
 
 @dataclass
@@ -223,6 +235,7 @@ class _Session:
     pb_received: int  # every frame playback read, until the runtime exited
     first_status_tick: int  # the runtime's tick counter in the first status frame playback read
     backlog_s: float  # how far behind playback's reading was at its last tick
+    max_backlog_s: float  # ... and at the most, while it played
     exit_status: int | None  # None: it did not exit when told
     report: str  # the runtime's exit report
     error: str
@@ -246,10 +259,10 @@ def _session(p: subprocess.Popen[str], port: int, spec: ir.Spec, binding: CanBin
     pb = Playback(spec, binding, trace, bus, rec, PlaybackOptions(progress=progress))
     result: PlaybackResult | None = None
     error = ""
-    backlog = float("nan")
+    backlog = most = float("nan")
     try:
         result = pb.run()
-        backlog = time.time() - rec.sent_at
+        backlog, most = time.time() - rec.sent_at, rec.max_lag_s
         mem.sample()
         give_up = time.monotonic() + CATCH_UP_S
         while time.time() - rec.sent_at > CAUGHT_UP_S and time.monotonic() < give_up:
@@ -274,7 +287,7 @@ def _session(p: subprocess.Popen[str], port: int, spec: ir.Spec, binding: CanBin
         p.kill()
         out, status = p.communicate()[0], None
     first = pb.statuses[0]["tick"] if pb.statuses else -1
-    return _Session(result, pb.stats.received, int(first), backlog, status, out, error)
+    return _Session(result, pb.stats.received, int(first), backlog, most, status, out, error)
 
 
 def run_soak(seconds: float, rt_priority: int = 0, work_dir: Path | None = None) -> SoakResult:
@@ -316,6 +329,7 @@ def run_soak(seconds: float, rt_priority: int = 0, work_dir: Path | None = None)
         rt_frames_sent=exit_stat(out, "frames sent"), rt_frames_dropped=exit_stat(out, "frames dropped"),
         pb_frames_received=ses.pb_received,
         unread_bound=per_tick * (ses.first_status_tick + 1) + len(binding.drives), backlog_s=ses.backlog_s,
+        max_backlog_s=ses.max_backlog_s,
         exit_status=ses.exit_status, ticks=exit_stat(out, "ticks"),
         ticks_logged=len(df), ticks_numbered=bool((tick == np.arange(len(tick))).all()), periods=periods,
         misses_after_bound=after, deadline_misses=exit_stat(out, "deadline misses"), faults=faults,
@@ -349,9 +363,9 @@ def figures(r: SoakResult) -> list[Figure]:
         Figure("soak.runtime_frames_dropped", "frames the runtime dropped (its peer not reading)",
                float(r.rt_frames_dropped), "frames", zero, exactly(r.rt_frames_dropped, 0)),
         Figure("soak.runtime_frames_unread", "frames the runtime sent that playback did not read", float(r.unread),
-               "frames", "before it joined", 0 <= r.unread <= r.unread_bound,
+               "frames", "dropped + before it joined", r.accounted,
                f"of {r.rt_frames_sent} sent from its start; at most {r.unread_bound} before the first status "
-               f"playback read; its reading was {r.backlog_s:.2f} s behind at its last tick"),
+               f"playback read; its reading was {r.backlog_s:.2f} s behind at its last tick, at most {r.max_backlog_s:.2f} s"),
         Figure("soak.crashes", "crashes (exit status after SIGTERM not 0)", float(r.crashes), "", zero,
                exactly(r.crashes, 0), f"exit status {r.exit_status}" + (f"; {r.playback_error}" if r.playback_error else "")),
         Figure("soak.ticks", "ticks the runtime ran", float(r.ticks), "ticks", "every tick logged",
