@@ -42,6 +42,8 @@ def source_line(file: str, line: int) -> str | None:
 
 def render(loc: Loc | None, severity: str, message: str, line_text: str | None = None) -> str:
     """`FILE:LINE:COL: severity: message`, with the source line and a caret when known."""
+    # one line each: a newline (or another control character) quoted from the input is escaped
+    message = "".join(c if c.isprintable() or c == "\t" else repr(c)[1:-1] for c in message)
     if loc is None:
         return f"{severity}: {message}"
     head = f"{loc}: {severity}: {message}"

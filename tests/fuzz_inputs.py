@@ -155,7 +155,8 @@ def mutated_table(draw: st.DrawFn, base: st.SearchStrategy[Table]) -> Table:
             del t.header[draw(st.integers(0, _width(t) - 1))]
         elif op == "row_cell" and rows:
             row = draw(st.sampled_from(rows))
-            if row and draw(st.booleans()):
+            shorter: bool = draw(st.booleans())
+            if row and shorter:
                 row.pop()
             else:
                 row.append(draw(cell_values()))

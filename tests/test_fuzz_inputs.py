@@ -168,6 +168,8 @@ def test_fuzzed_trace_loads_or_is_refused_located(capsys: pytest.CaptureFixture[
 @example(case=("binding: 1\ninputs:\n  hip_vel_l: {column: hip_vel_l_dps, scale: 1.0e+308}\n",
                "gaitprint_healthy_middle.csv"))
 @example(case=("binding: 1\ndoc: h\udce9ld\ninputs:\n  emg: {constant: 1}\n", "gaitprint_healthy_middle.csv"))
+@example(case=("binding: 1\ninputs:\n  emg: {constant: 1.0e+308}\n", "gaitprint_healthy_middle.csv"))  # float32
+@example(case=("binding: 1\ninputs:\n  emg: {constant: 1}\n? 'a\n\n  b'\n: null\n", "gaitprint_healthy_middle.csv"))
 def test_fuzzed_trace_binding_loads_or_is_refused_located(capsys: pytest.CaptureFixture[str], spec_once: None,
                                                           work: Path, case: tuple[str, str]) -> None:
     text, recording = case
@@ -262,6 +264,11 @@ def valid_value(p: fz.ParamInfo, value: str) -> float | None:
     return v if math.isfinite(v) and p.lo <= v <= p.hi else None
 
 
+def escaped(text: str) -> str:
+    """Text as a message quotes it: control characters (a newline) escaped, so a message is one line."""
+    return "".join(c if c.isprintable() or c == "\t" else repr(c)[1:-1] for c in text)
+
+
 def expected_outcome(pairs: list[str], params: tuple[fz.ParamInfo, ...]) -> tuple[dict[str, float], list[str]]:
     """(the values that take effect, or the message openings one of which a refusal must start with)."""
     by_name = {p.name: p for p in params}
@@ -327,11 +334,11 @@ def test_fuzzed_set_accepted_exactly_when_valid(capsys: pytest.CaptureFixture[st
     status, out, err = run_cli(capsys, argv)
     if refusals:
         assert status == 2, (pairs, out)
-        assert err.startswith(tuple(refusals)), (err, refusals)
+        assert err.startswith(tuple(escaped(r) for r in refusals)) and err.count("\n") == 1, (err, refusals)
         return
     assert status in (0, 1) and err == "", (pairs, err)
     simulate_ok(status, out)
-    overrides = dict(tuple(x.strip() for x in pair.split("=", 1)) for pair in pairs)
+    overrides = {name.strip(): value.strip() for name, value in (pair.split("=", 1) for pair in pairs)}
     spec = load_spec(spec_path, overrides)
     assert {p.name: p.default for p in spec.params if p.name in values} == values
 
@@ -437,3 +444,23 @@ def test_set_negative_zero_and_padding_accepted(capsys: pytest.CaptureFixture[st
     assert (status, err) == (0, "")
     spec = load_spec(DEFAULT_SPEC, {"k_swing": "-0", "k_myo": "4E1"})
     assert {p.name: p.default for p in spec.params if p.name in ("k_swing", "k_myo")} == {"k_swing": 0.0, "k_myo": 40.0}
+
+
+def test_binding_constant_beyond_the_spec_real_type_is_located(capsys: pytest.CaptureFixture[str], work: Path) -> None:
+    binding = work / "const32.yaml"
+    binding.write_text("binding: 1\ninputs:\n  emg: {constant: 1.0e+308}\n", encoding="utf-8")
+    trace = excerpt(work, "gaitprint_healthy_middle.csv")
+    status, _, err = run_cli(capsys, ["simulate", SPEC, "--trace", str(trace), "--binding", str(binding)])
+    assert status == 2 and err.split("\n")[0] == (f"{binding}:3:3: error: input 'emg': constant 1e+308 is beyond the "
+                                                  "float32 range of carry_assist (largest magnitude 3.402823e+38)")
+
+
+def test_a_newline_quoted_in_a_message_is_escaped(capsys: pytest.CaptureFixture[str], work: Path) -> None:
+    binding = work / "newline_key.yaml"
+    binding.write_text("binding: 1\ninputs:\n  emg: {constant: 1}\n? 'a\n\n  b'\n: null\n", encoding="utf-8")
+    trace = excerpt(work, "gaitprint_healthy_middle.csv")
+    status, _, err = run_cli(capsys, ["simulate", SPEC, "--trace", str(trace), "--binding", str(binding)])
+    assert status == 2 and err.split("\n")[0] == (f"{binding}:4:3: error: unknown key 'a\\nb' in binding "
+                                                  "(expected one of: binding, doc, inputs, match, reference, time)")
+    assert run_cli(capsys, ["validate", SPEC, "--set=k_myo=1\n2"])[0::2] == (
+        2, "error: --set k_myo=1\\n2: not a number (give one within [0, 40])\n")

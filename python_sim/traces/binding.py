@@ -13,6 +13,7 @@ from pathlib import Path
 
 from gaitspec import ir
 from gaitspec.errors import Loc, SpecError, undecodable
+from gaitspec.frontend.limits import FLOAT32_MAX, finite_in
 from gaitspec.yamlsrc import Map, Node, Scalar, Seq, load_yaml
 
 REFERENCE_COLUMNS = ("contact_l", "contact_r")
@@ -182,6 +183,9 @@ def check_against(b: Binding, spec: ir.Spec) -> None:
         if inp is None:
             raise SpecError(where, f"binding names '{name}', which is not an input of {spec.name} "
                                    f"(inputs: {', '.join(inputs)})")
+        if src.constant is not None and not finite_in(spec.real, src.constant):
+            raise SpecError(where, f"input '{name}': constant {src.constant:g} is beyond the float32 range of "
+                                   f"{spec.name} (largest magnitude {FLOAT32_MAX:.7g})")
         if src.columns and len(src.columns) != inp.width:
             shape = "a scalar: give one column" if inp.size is None else f"an array of {inp.size}: give {inp.size} columns"
             raise SpecError(where, f"input '{name}' is {shape}, not {len(src.columns)}")
