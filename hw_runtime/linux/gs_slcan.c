@@ -135,9 +135,9 @@ size_t gs_slcan_format(const gs_frame *f, char *out, size_t cap)
         k = snprintf(out, cap, "%c%03lX%X", fd ? 'd' : 't', (unsigned long)f->id, code);
     }
     n = k > 0 ? (size_t)k : 0u;
-    if (k < 0 || code > 15u || f->len > GS_FRAME_MAX_LEN || n + 2u * f->len + 2u > cap) {
+    if (k < 0 || !gs_frame_len_valid(f) || n + 2u * f->len + 2u > cap) {
         if (cap > 0) {
-            out[0] = '\0'; /* the whole line or nothing: never a frame cut short on the wire */
+            out[0] = '\0'; /* a valid frame's whole line or nothing: never a frame cut short */
         }
         return 0;
     }

@@ -201,9 +201,9 @@ size_t gs_socketcand_format(const gs_frame *f, char *out, size_t cap)
         k = snprintf(out, cap, "< frame %03lX %ld.%06ld ", (unsigned long)f->id, (long)ts.tv_sec, (long)(ts.tv_nsec / 1000));
     }
     n = k > 0 ? (size_t)k : 0u;
-    if (k < 0 || f->len > GS_FRAME_MAX_LEN || n + 2u * f->len + 3u > cap) {
+    if (k < 0 || !gs_frame_len_valid(f) || n + 2u * f->len + 3u > cap) {
         if (cap > 0) {
-            out[0] = '\0'; /* the whole line or nothing: never a frame cut short on the wire */
+            out[0] = '\0'; /* a valid frame's whole line or nothing: never a frame cut short */
         }
         return 0;
     }

@@ -11,6 +11,8 @@
  *    frame equal to the decode; the runtime's own line for it (gs_slcan_format, what the host
  *    reads) parses back to the same frame, reads back as python-can's reader would, and fits a
  *    buffer of its exact size, while one byte less gives no line and no write past it;
+ *  - the formatter, given the frame a line's first bytes spell, writes a valid frame's line
+ *    (parsing back equal) and nothing for an invalid one;
  *  - refused: answered BEL, the frame untouched, the channel state unchanged;
  *  - a command: the reply of its letter (CR, or V1013 / v1013 / NGS01 / F00 and CR), the channel
  *    opened by O / L, closed by C, unchanged by the rest;
@@ -107,6 +109,34 @@ static int same_frame(const gs_frame *a, const gs_frame *b)
     return a->id == b->id && a->len == b->len && a->flags == b->flags && memcmp(a->data, b->data, a->len) == 0;
 }
 
+/* The frame a message's first bytes spell (id, flags, len, data), valid or not: the formatter
+ * gives a valid one its whole line and an invalid one nothing. */
+static int frame_from_bytes(const uint8_t *m, size_t n, gs_frame *f)
+{
+    size_t k;
+    memset(f, 0, sizeof *f);
+    if (n < 6) {
+        return 0;
+    }
+    f->id = (uint32_t)m[0] | (uint32_t)m[1] << 8 | (uint32_t)m[2] << 16 | (uint32_t)m[3] << 24;
+    f->flags = (uint8_t)(m[4] & (GS_FRAME_EXTENDED | GS_FRAME_FD));
+    f->len = m[5];
+    k = n - 6 < sizeof f->data ? n - 6 : sizeof f->data;
+    memcpy(f->data, m + 6, k);
+    return 1;
+}
+
+static int frame_valid(const gs_frame *f)
+{
+    static const unsigned fd_steps[] = {12, 16, 20, 24, 32, 48, 64};
+    size_t i;
+    int len_ok = f->len <= 8u;
+    for (i = 0; i < sizeof fd_steps / sizeof fd_steps[0]; i++) {
+        len_ok = len_ok || ((f->flags & GS_FRAME_FD) != 0u && f->len == fd_steps[i]);
+    }
+    return len_ok && f->id <= ((f->flags & GS_FRAME_EXTENDED) != 0u ? 0x1FFFFFFFu : 0x7FFu);
+}
+
 static int reply_is(const gs_proto_reply *r, const char *text)
 {
     return r->len == strlen(text) && memcmp(r->text, text, r->len) == 0;
@@ -151,6 +181,20 @@ static void check_round_trip(const gs_frame *f)
     CHECK(r.len == 0 && open && same_frame(f, &g));
 }
 
+static void check_format_any(const uint8_t *m, size_t n)
+{
+    gs_frame f;
+    char line[GS_TR_IN_BUF];
+    if (!frame_from_bytes(m, n, &f)) {
+        return;
+    }
+    if (frame_valid(&f)) {
+        check_round_trip(&f);
+    } else {
+        CHECK(gs_slcan_format(&f, line, sizeof line) == 0 && line[0] == '\0');
+    }
+}
+
 static void one_line(const uint8_t *m, size_t n, bool *open)
 {
     static char with_cr[8192];
@@ -166,6 +210,7 @@ static void one_line(const uint8_t *m, size_t n, bool *open)
     int is_frame = decode_frame(m, n, &want);
     uint8_t k = n > 0 ? m[0] : 0;
 
+    check_format_any(m, n);
     memset(&sentinel, 0x5A, sizeof sentinel);
     f = sentinel;
     res = gs_slcan_parse(open, (const char *)m, n, &f, &r);

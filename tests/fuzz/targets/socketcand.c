@@ -13,6 +13,8 @@
  *    python-can writes it (`< send ID LEN b0 .. >`) it parses back equal, and the runtime's own
  *    `< frame ID SECS.USECS DATA >` line for it decodes back equal, and fits a buffer of its
  *    exact size, while one byte less gives no line and no write past it;
+ *  - the formatter, given the frame a message's first bytes spell, writes a valid frame's
+ *    line (decoding back equal) and nothing for an invalid one;
  *  - refused: the frame untouched, the state unchanged, the reply the protocol's error
  *    (`< error ... >` outside rawmode, nothing in rawmode, where a line would break the client);
  *  - a command: `< open can0 >` and `< rawmode >` answered `< ok >`, moving the state one step,
@@ -233,6 +235,48 @@ static int printable(const uint8_t *m, size_t n)
     return 1;
 }
 
+/* The frame a message's first bytes spell (id, flags, len, data), valid or not: the formatter
+ * gives a valid one its whole line and an invalid one nothing. */
+static int frame_from_bytes(const uint8_t *m, size_t n, gs_frame *f)
+{
+    size_t k;
+    memset(f, 0, sizeof *f);
+    if (n < 6) {
+        return 0;
+    }
+    f->id = (uint32_t)m[0] | (uint32_t)m[1] << 8 | (uint32_t)m[2] << 16 | (uint32_t)m[3] << 24;
+    f->flags = (uint8_t)(m[4] & (GS_FRAME_EXTENDED | GS_FRAME_FD));
+    f->len = m[5];
+    k = n - 6 < sizeof f->data ? n - 6 : sizeof f->data;
+    memcpy(f->data, m + 6, k);
+    return 1;
+}
+
+static int frame_valid(const gs_frame *f)
+{
+    static const unsigned fd_steps[] = {12, 16, 20, 24, 32, 48, 64};
+    size_t i;
+    int len_ok = f->len <= 8u;
+    for (i = 0; i < sizeof fd_steps / sizeof fd_steps[0]; i++) {
+        len_ok = len_ok || ((f->flags & GS_FRAME_FD) != 0u && f->len == fd_steps[i]);
+    }
+    return len_ok && f->id <= ((f->flags & GS_FRAME_EXTENDED) != 0u ? 0x1FFFFFFFu : 0x7FFu);
+}
+
+static void check_format_any(const uint8_t *m, size_t n)
+{
+    gs_frame f;
+    char line[GS_TR_IN_BUF];
+    if (!frame_from_bytes(m, n, &f)) {
+        return;
+    }
+    if (frame_valid(&f)) {
+        check_frame_line(&f);
+    } else {
+        CHECK(gs_socketcand_format(&f, line, sizeof line) == 0 && line[0] == '\0');
+    }
+}
+
 static int reply_is(const gs_proto_reply *r, const char *text)
 {
     return r->len == strlen(text) && memcmp(r->text, text, r->len) == 0;
@@ -272,6 +316,7 @@ static void one_message(const uint8_t *m, size_t n, int *state)
     char tok0[16];
     int is_send = decode_send(m, n, &want);
 
+    check_format_any(m, n);
     memset(&sentinel, 0xA5, sizeof sentinel);
     f = sentinel;
     res = gs_socketcand_parse(state, "can0", (const char *)m, n, &f, &r);
