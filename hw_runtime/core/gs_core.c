@@ -141,9 +141,18 @@ size_t gs_core_tick(gs_core *c, uint32_t now_us, gs_frame *frames, size_t cap)
     }
     c->latched |= c->pending;
     c->pending = 0u;
+    /* after any fault, latched or the step's own, torque resumes only once the enable is pressed
+     * again: the release that ends the fault must not let a ramp the fault cut off run out as torque */
+    if (c->latched != 0u || gs_spec_step_fault(&c->state)) {
+        c->rearm = true;
+    } else if (gs_spec_enable_held(&c->in)) {
+        c->rearm = false;
+    }
     if (c->latched != 0u) {
         gs_spec_safe_outputs(&c->out);
         c->n.ticks_safe++;
+    } else if (c->rearm && !gs_spec_step_fault(&c->state)) {
+        gs_spec_safe_outputs(&c->out);
     }
     bits = c->latched;
     if (gs_spec_step_fault(&c->state)) {

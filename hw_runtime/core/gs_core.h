@@ -79,6 +79,7 @@ typedef struct {
     uint32_t pending;          /* faults raised since the last tick */
     uint32_t seen;             /* every supervisor fault bit raised since start */
     bool refused_since_tick;   /* a parameter was refused since the last tick */
+    bool rearm;                /* a fault ended, the enable not pressed since: outputs safe */
     gs_param_request queue[GS_CORE_PARAM_QUEUE];
     size_t queued;
     gs_core_counters n;

@@ -8,7 +8,9 @@ and true in the inputs of the last step, a parameter the spec does not mark `liv
 with ELOCKED, never applied); the step; every output saturated to its spec range (NaN -> its safe value); a
 latched fault clears when the enable input is seen released (fresh and false); faults raised
 since the last tick (wrong DLC, overrun, lost transport) latch; while a fault is latched the
-outputs are the safe values (zero torque). The status carries the latched bits, STEP_FAULT when
+outputs are the safe values (zero torque), and after any fault (latched, or the step's own) they
+stay safe once it has ended until the enable is pressed again (a ramp the fault cut off never runs
+out as torque). The status carries the latched bits, STEP_FAULT when
 the status machine is in its `fault` state and PARAM_REFUSED when a request was refused since
 the last tick. On shutdown: safe outputs and the SHUTDOWN bit.
 """
@@ -81,6 +83,7 @@ class Supervisor:
     seen: int = 0
     refused_since_tick: bool = False
     enabled: bool = False  # the enable input fresh and true in the inputs of the last step
+    rearm: bool = False  # a fault ended, the enable not pressed since: outputs safe
     queue: list[tuple[int, float]] = field(default_factory=list)
     n: Counters = field(default_factory=Counters)
     last_states: dict[str, int] = field(default_factory=dict)
@@ -137,9 +140,18 @@ class Supervisor:
             self.latched = 0
         self.latched |= self.pending
         self.pending = 0
+        # after any fault, latched or the step's own, torque resumes only once the enable is pressed
+        # again: the release that ends the fault must not let a ramp the fault cut off run out as torque
+        step_fault = self._step_fault(states)
+        if self.latched or step_fault:
+            self.rearm = True
+        elif self.enabled:
+            self.rearm = False
         if self.latched:
             outputs = self.safe_outputs()
             self.n.ticks_safe += 1
+        elif self.rearm and not step_fault:
+            outputs = self.safe_outputs()
         bits = self.latched
         if self._step_fault(states):
             bits |= self.bits.step_fault
@@ -155,11 +167,11 @@ class Supervisor:
         """Everything a tick changes, to run it again (the replay does, when the runtime's port
         detected a fault the log cannot show)."""
         return (self.tick, self.latched, self.pending, self.seen, self.refused_since_tick, self.enabled,
-                list(self.queue), dict(self.last_states), replace(self.n), self.stepper.snapshot())
+                list(self.queue), dict(self.last_states), replace(self.n), self.stepper.snapshot(), self.rearm)
 
     def restore(self, cp: tuple[Any, ...]) -> None:
         (self.tick, self.latched, self.pending, self.seen, self.refused_since_tick, self.enabled, queue, states, n,
-         snap) = cp
+         snap, self.rearm) = cp
         self.queue, self.last_states, self.n = list(queue), dict(states), replace(n)
         self.stepper.restore(snap)
 

@@ -26,6 +26,7 @@ timeout or an out-of-memory: its reproducer is kept and reported.
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import json
 import os
@@ -64,6 +65,10 @@ _STAT = re.compile(r"^stat::(\w+):\s*(\d+)", re.M)
 
 class FuzzSetupError(RuntimeError):
     """The tools are missing or a target is malformed: says what to install or fix."""
+
+
+class CoverageRunError(RuntimeError):
+    """The coverage build failed on an input the fuzzer build passed (a finding too)."""
 
 
 @dataclass(frozen=True)
@@ -328,7 +333,7 @@ def measure_coverage(tools: Tools, binary: Path, target: Target, tree: Path, cor
     res = subprocess.run([str(binary), "-runs=0", str(corpus)], capture_output=True, text=True, env=env, cwd=work,
                          timeout=300)
     if res.returncode != 0:
-        raise RuntimeError(f"coverage run of {target.name} failed on its own corpus:\n{_report(res.stderr)}")
+        raise CoverageRunError(f"the coverage build of {target.name} failed on its final corpus:\n{_report(res.stderr)}")
     subprocess.run([tools.profdata, "merge", "-sparse", str(raw), "-o", str(data)], check=True,
                    capture_output=True)
     res = subprocess.run([tools.cov, "export", "-summary-only", f"-instr-profile={data}", str(binary)],
@@ -375,7 +380,13 @@ def fuzz_target(tools: Tools, target: Target, tree: Path, work: Path, seconds: i
     result = TargetResult(target, run)
     if not run.findings:
         cov_bin = compile_target(tools, target, tree, work / f"{target.name}.cov", coverage=True)
-        result.files, result.reached = measure_coverage(tools, cov_bin, target, tree, work / "corpus", work)
+        try:
+            result.files, result.reached = measure_coverage(tools, cov_bin, target, tree, work / "corpus", work)
+        except CoverageRunError as exc:
+            crashes = sorted(p for p in work.iterdir() if p.name.startswith(ARTIFACT_PREFIXES))
+            data = crashes[0].read_bytes() if crashes else b""
+            found = Finding("crash in the coverage build", crashes[0] if crashes else None, data, str(exc))
+            result.run = dataclasses.replace(run, findings=(*run.findings, found))
     if keep_corpus is not None:
         dest = keep_corpus / target.name
         dest.mkdir(parents=True, exist_ok=True)

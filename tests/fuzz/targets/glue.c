@@ -19,7 +19,8 @@
  *   - at most GS_CORE_MAX_TX frames, every one an id this controller sends, classic, its DBC length;
  *   - one command per drive, its torque finite (it decodes to a number) and within
  *     [0, K_myo in effect], equal to the supervised output to the DBC's resolution;
- *   - zero torque while a supervisor fault is latched and while the step is in its fault state;
+ *   - zero torque while a supervisor fault is latched and while the step is in its fault state,
+ *     and after either until the enable is pressed again;
  *   - the status frame carries the state and fault bits; a bad frame since the last tick sets
  *     BAD_FRAME; one parameter ack per queued request;
  *   - the counters add up: every frame counted once, by kind, as the glue counted it.
@@ -241,23 +242,21 @@ static void check_tick(harness *h, const gs_frame *out, size_t n, size_t queued,
         CHECK(gs_spec_enable_released(&c->in)); /* fuzz-reach: supervisor_rearmed */
     }
     h->bad_before = k->bad_len;
-#if defined(FUZZ_REARM)
     {
-        /* After a latched fault, torque only once the operator presses the enable again. An
-         * open finding (docs/robustness.md): releasing the enable clears the latch, and the
-         * step, still ramped up, ramps down in disabled as torque; built only with -DFUZZ_REARM. */
+        /* after any fault, latched or the step's own, torque only once the operator presses the
+         * enable again (releasing it ends the fault; a ramp it cut off must not run out as torque) */
         const bool pressed = c->in.enable_age_ms <= 100u && c->in.enable;
+        const bool fault = c->latched != 0u || gs_spec_step_fault(&c->state);
         if (h->after_fault && !pressed) {
-            CHECK(c->out.tau_l == 0.0f && c->out.tau_r == 0.0f);
+            CHECK(c->out.tau_l == 0.0f && c->out.tau_r == 0.0f); /* fuzz-reach: rearm_wait */
         }
-        if (pressed && c->latched == 0u) {
+        if (pressed && !fault) {
             h->after_fault = false;
         }
-        if (c->latched != 0u) {
+        if (fault) {
             h->after_fault = true;
         }
     }
-#endif
     /* every frame counted once, by kind; parameter frames as applied or refused */
     CHECK(k->frames == k->inputs + k->syncs + k->unknown + k->bad_len + k->own + k->params_applied
                            + k->params_refused);
