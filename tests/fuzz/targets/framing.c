@@ -10,11 +10,11 @@
  * Input: byte 0 picks the protocol (bit 0: SLCAN), a repeat count of the rest (bits 1-2: 1, 1,
  * 3 or 17 times, so a message can be much longer than the input: over-long lines), and the
  * chunking (bits 3-6 seed it, bit 7: 24 cuts anywhere, else 24 chunks of 1..17 bytes from the
- * start); the rest is the byte stream, any bytes (NULs,
- * half messages, stray text). It traps unless:
- *  - the stream fed whole and fed in chunks (messages cut anywhere) gives the same frames in the same order, the same malformed count and (unless
- *    a reply had to be dropped for a full output) the same replies byte for byte: splitting
- *    does not depend on how reads fall;
+ * start); the rest is the byte stream, any bytes (NULs, half messages, stray text). It traps
+ * unless:
+ *  - the stream fed whole and fed in chunks (messages cut anywhere) gives the same frames in
+ *    the same order, the same malformed count and (unless a reply had to be dropped for a
+ *    full output) the same replies byte for byte: splitting does not depend on how reads fall;
  *  - SLCAN: as many BEL replies as lines refused (an over-long line included);
  *  - every frame taken has its id within 11 / 29 bits and a CAN / CAN FD length (socketcand:
  *    FD exactly above 8 bytes), and there are no more frames than message terminators;
