@@ -51,28 +51,34 @@ def binding() -> CanBinding:
     return load_can_binding(load_spec(SPEC), BINDING)
 
 
-def _start_rt(rt_bin: Path, log: Path, *extra: str) -> Proc:
-    p = Proc([str(rt_bin), "--tick", "timer", "--listen", "127.0.0.1:0", "--log", str(log), *extra])
-    p.log = log  # type: ignore[attr-defined]
-    return p
+class Rt(Proc):
+    """gaitspec-rt in timer mode with its per-tick log."""
+
+    def __init__(self, rt_bin: Path, log: Path, *extra: str) -> None:
+        super().__init__([str(rt_bin), "--tick", "timer", "--listen", "127.0.0.1:0", "--log", str(log), *extra])
+        self.log = log
+
+
+def _start_rt(rt_bin: Path, log: Path, *extra: str) -> Rt:
+    return Rt(rt_bin, log, *extra)
 
 
 @pytest.fixture()
-def rt(rt_bin: Path, tmp_path: Path) -> Iterator[Proc]:
+def rt(rt_bin: Path, tmp_path: Path) -> Iterator[Rt]:
     p = _start_rt(rt_bin, tmp_path / "rt.gsrt")
     yield p
     p.kill()
 
 
 @pytest.fixture()
-def walker(rt: Proc, binding: CanBinding) -> Iterator[Walker]:
+def walker(rt: Rt, binding: CanBinding) -> Iterator[Walker]:
     w = Walker(rt.port, binding)
     _wait_torque(w, rt)
     yield w
     w.kill()
 
 
-def _wait_torque(w: Walker, rt: Proc) -> None:
+def _wait_torque(w: Walker, rt: Rt) -> None:
     """A stride and a half of walking first: the gait machine needs a stance to assist."""
     time.sleep(1.5)
     assert w.p.is_alive() and rt.p.poll() is None
@@ -136,13 +142,13 @@ class Run:
         return int(np.bitwise_or.reduce(rows["fault_bits"].to_numpy(), initial=0))
 
 
-def _stop(rt: Proc, seen: Seen, late_p90_us: float = 10000) -> Run:
+def _stop(rt: Rt, seen: Seen, late_p90_us: float = 10000) -> Run:
     status, out, err = rt.stop()
     assert status == 0, (out, err)
     rep = _report(out)
     # the tick went on: every 10 ms period ran or was counted missed, and misses stay a minority
     assert rep["misses"] <= 0.2 * rep["ticks"], rep
-    log = read_runtime_log(rt.log)  # type: ignore[attr-defined]
+    log = read_runtime_log(rt.log)
     assert len(log) == rep["ticks"]
     # the runtime's clock on ours: a status frame is received after its tick woke, so the least
     # (receipt - time_us) over the run is the offset (plus the least transit, some 0.1 ms)
@@ -260,7 +266,7 @@ def test_listens_on_loopback_by_default_and_another_address_needs_allow_remote(r
         p.kill()
 
 
-def test_garbage_is_refused_counted_and_a_bad_frame_fault(rt: Proc, walker: Walker) -> None:
+def test_garbage_is_refused_counted_and_a_bad_frame_fault(rt: Rt, walker: Walker) -> None:
     g = raw_client(rt.port, rawmode=False)
     g.sendall(b"< frobnicate >")  # before rawmode: the protocol's error reply
     assert g.recv(256) == b"< error unknown command >"
@@ -285,7 +291,7 @@ def test_garbage_is_refused_counted_and_a_bad_frame_fault(rt: Proc, walker: Walk
     _tick_kept(seen, rep, t_bad, t_end)
 
 
-def test_half_line_then_silence_is_closed_after_its_bound(rt: Proc, walker: Walker) -> None:
+def test_half_line_then_silence_is_closed_after_its_bound(rt: Rt, walker: Walker) -> None:
     h = raw_client(rt.port)
     t0 = time.monotonic()
     h.sendall(b"< send 7AB 8 11 22")  # and nothing more
@@ -303,7 +309,7 @@ def test_half_line_then_silence_is_closed_after_its_bound(rt: Proc, walker: Walk
     _flows(rep, t0, t1)
 
 
-def test_half_line_then_disconnect_is_discarded(rt: Proc, walker: Walker) -> None:
+def test_half_line_then_disconnect_is_discarded(rt: Rt, walker: Walker) -> None:
     t0 = time.monotonic()
     for _ in range(10):
         h = raw_client(rt.port)
@@ -320,7 +326,7 @@ def test_half_line_then_disconnect_is_discarded(rt: Proc, walker: Walker) -> Non
     _flows(rep, t0, t1)
 
 
-def test_walking_client_stalled_mid_message_goes_safe(rt: Proc, binding: CanBinding, walker: Walker) -> None:
+def test_walking_client_stalled_mid_message_goes_safe(rt: Rt, binding: CanBinding, walker: Walker) -> None:
     obs = Walker(rt.port, binding, send=False)
     time.sleep(0.5)
     t0 = time.monotonic()
@@ -337,7 +343,7 @@ def test_walking_client_stalled_mid_message_goes_safe(rt: Proc, binding: CanBind
     _tick_kept(seen, rep, t0, t1)
 
 
-def test_walking_client_disconnect_goes_safe(rt: Proc, binding: CanBinding, walker: Walker) -> None:
+def test_walking_client_disconnect_goes_safe(rt: Rt, binding: CanBinding, walker: Walker) -> None:
     obs = Walker(rt.port, binding, send=False)
     time.sleep(0.5)
     t0 = time.monotonic()
@@ -352,7 +358,7 @@ def test_walking_client_disconnect_goes_safe(rt: Proc, binding: CanBinding, walk
     _tick_kept(seen, rep, t0, t1)
 
 
-def test_a_1mb_line_is_refused_whole_with_memory_bounded(rt: Proc, walker: Walker) -> None:
+def test_a_1mb_line_is_refused_whole_with_memory_bounded(rt: Rt, walker: Walker) -> None:
     rss0 = _rss_kb(rt.p)
     h = raw_client(rt.port)
     t0 = time.monotonic()
@@ -378,7 +384,7 @@ def test_a_1mb_line_is_refused_whole_with_memory_bounded(rt: Proc, walker: Walke
     _flows(rep, t1 - 0.8, t1)
 
 
-def test_connect_disconnect_storm_leaks_no_fd_and_the_tick_goes_on(rt: Proc, walker: Walker) -> None:
+def test_connect_disconnect_storm_leaks_no_fd_and_the_tick_goes_on(rt: Rt, walker: Walker) -> None:
     time.sleep(0.3)
     fds0 = _fd_count(rt.p)
     t0 = time.monotonic()
@@ -399,7 +405,7 @@ def test_connect_disconnect_storm_leaks_no_fd_and_the_tick_goes_on(rt: Proc, wal
     _flows(rep, t0, t1)
 
 
-def test_two_clients_are_both_served_with_frames_forwarded(rt: Proc, binding: CanBinding, walker: Walker) -> None:
+def test_two_clients_are_both_served_with_frames_forwarded(rt: Rt, binding: CanBinding, walker: Walker) -> None:
     other = socketcand_bus(rt.port)
     t0 = time.monotonic()
     try:
@@ -428,7 +434,7 @@ def test_two_clients_are_both_served_with_frames_forwarded(rt: Proc, binding: Ca
     _tick_kept(seen, rep, t0, t1)
 
 
-def test_slots_full_refused_and_silent_connections_closed(rt: Proc, walker: Walker) -> None:
+def test_slots_full_refused_and_silent_connections_closed(rt: Rt, walker: Walker) -> None:
     silent = [socket.create_connection(("127.0.0.1", rt.port)) for _ in range(7)]  # 8 slots: the walker + 7
     for s in silent:
         s.settimeout(3.0)
@@ -454,7 +460,7 @@ def test_slots_full_refused_and_silent_connections_closed(rt: Proc, walker: Walk
     _flows(rep, t0, t1)
 
 
-def test_reader_that_never_reads_loses_frames_then_is_closed(rt: Proc, walker: Walker) -> None:
+def test_reader_that_never_reads_loses_frames_then_is_closed(rt: Rt, walker: Walker) -> None:
     slow = raw_client(rt.port, rcvbuf=4096)  # and it never reads again
     t0 = time.monotonic()
     chatter = Flooder(rt.port, [_send_line(0x7AC, bytes(8))], 4000, 6.0)  # fills its buffers in seconds
@@ -517,7 +523,7 @@ def test_flood_of_unknown_ids_at_line_rate(rt_bin: Path, binding: CanBinding, tm
     _flows(rep, t0, f.t_end)
 
 
-def test_flood_of_sensor_ids_at_line_rate(rt: Proc, binding: CanBinding, walker: Walker) -> None:
+def test_flood_of_sensor_ids_at_line_rate(rt: Rt, binding: CanBinding, walker: Walker) -> None:
     emg_id = binding.inputs["emg"].message.frame_id
     emg = next(data for fid, data in binding.encode_inputs(walk(0), 0) if fid == emg_id)
     t_clean = time.monotonic()
@@ -543,19 +549,21 @@ def test_flood_of_sensor_ids_at_line_rate(rt: Proc, binding: CanBinding, walker:
     # commands what the clean walk commanded: the flood changed nothing
     log = rep.log
     ok = log["fault_bits"] == 0
-    tau = np.round(np.maximum(log["tau_l"], log["tau_r"]).to_numpy(), 3)
-    clean = set(tau[ok & (log["t"] >= t_clean) & (log["t"] < t0)].tolist())
-    flooded = (log["t"] >= t0) & (log["t"] < t1)
-    during = tau[ok & flooded]
-    assert len(clean) >= 2 and len(during) >= 20, (clean, len(during))  # not a vacuous check
-    assert set(during.tolist()) <= clean, (set(during.tolist()), clean)
-    print(f"sensor flood: {len(during)} of {flooded.sum()} ticks without a fault, torques {sorted(set(during.tolist()))}")
+    pairs = list(zip(np.round(log["tau_l"].to_numpy(), 3).tolist(), np.round(log["tau_r"].to_numpy(), 3).tolist(),
+                     strict=True))
+    clean_rows = (ok & (log["t"] >= t_clean) & (log["t"] < t0)).to_numpy()
+    flooded = ((log["t"] >= t0) & (log["t"] < t1)).to_numpy()
+    clean = {pr for pr, c in zip(pairs, clean_rows, strict=True) if c}
+    during = [pr for pr, f, g in zip(pairs, flooded, ok.to_numpy(), strict=True) if f and g]
+    assert len(clean) >= 2 and len(during) >= 20, (clean, len(during))  # the stances alternate: not vacuous
+    assert set(during) <= clean, (set(during), clean)
+    print(f"sensor flood: {len(during)} of {flooded.sum()} ticks without a fault, (left, right) {sorted(set(during))}")
     _safe(rep, FAULT["BAD_FRAME"], wrong.t_start, 0.05, t2)  # the first wrong length: zero torque, latched
     _tick_kept(seen, rep, t0, t3)
     _flows(rep, t3 - 0.8, t3)
 
 
-def test_parameter_change_while_walking_is_refused_and_acked_locked(rt: Proc, binding: CanBinding) -> None:
+def test_parameter_change_while_walking_is_refused_and_acked_locked(rt: Rt, binding: CanBinding) -> None:
     """A client changing a parameter mid-walk: only the live K_myo within its range applies; any
     other parameter is refused while the enable is held, acked -3 with the value in effect."""
     walker = Walker(rt.port, binding, rearm=False)  # the enable held throughout
