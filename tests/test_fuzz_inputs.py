@@ -63,18 +63,15 @@ def _lines_of(path: Path) -> int:
     return data.count(b"\n") + data.count(b"\r") + 2
 
 
-def check_diagnostics(err: str, status: int, files: list[Path], unlocated: tuple[str, ...] = ()) -> None:
-    """Every message is located in one of `files` (or starts with one of the `unlocated`
-    forms); status 2 has an error, status 0 and 1 only warnings."""
+def check_diagnostics(err: str, status: int, files: list[Path]) -> None:
+    """Every message is one line located in one of `files`; status 2 has an error, status 0 and
+    1 only warnings."""
     assert "Traceback" not in err and "internal error" not in err, err
     known = {str(f): _lines_of(f) for f in files}
     # a message's source line and caret follow it, indented by two spaces
     heads = [h for h in err.split("\n") if h and not h.startswith("  ")]
     errors = 0
     for h in heads:
-        if unlocated and h.startswith(unlocated):
-            errors += 1
-            continue
         m = HEAD.match(h)
         assert m is not None, f"unlocated message: {h!r}\n{err}"
         assert m["file"] in known, f"message about another file: {h!r}"
