@@ -545,19 +545,22 @@ def test_flood_of_sensor_ids_at_line_rate(rt: Rt, binding: CanBinding, walker: W
     assert good.rate >= 8000 and wrong.rate >= 8000, (good.rate, wrong.rate)
     assert rep["received"] >= good.sent + wrong.sent and rep["dropped_ring"] == 0
     assert rep.bits(t0, t1) & HOSTILE_BITS == 0
-    # every tick without a fault (a late tick or a late walker may latch one on this machine)
-    # commands what the clean walk commanded: the flood changed nothing
+    # every walking tick without a fault (a late tick or a late walker may latch one on this
+    # machine, and the walker then releases the enable a moment) commands what the clean walk
+    # commanded in that gait state: the flood changed nothing
     log = rep.log
-    ok = log["fault_bits"] == 0
-    pairs = list(zip(np.round(log["tau_l"].to_numpy(), 3).tolist(), np.round(log["tau_r"].to_numpy(), 3).tolist(),
-                     strict=True))
-    clean_rows = (ok & (log["t"] >= t_clean) & (log["t"] < t0)).to_numpy()
-    flooded = ((log["t"] >= t0) & (log["t"] < t1)).to_numpy()
-    clean = {pr for pr, c in zip(pairs, clean_rows, strict=True) if c}
-    during = [pr for pr, f, g in zip(pairs, flooded, ok.to_numpy(), strict=True) if f and g]
-    assert len(clean) >= 2 and len(during) >= 20, (clean, len(during))  # the stances alternate: not vacuous
-    assert set(during) <= clean, (set(during), clean)
-    print(f"sensor flood: {len(during)} of {flooded.sum()} ticks without a fault, (left, right) {sorted(set(during))}")
+    walking = ((log["fault_bits"] == 0) & log["state_gait"].isin([1, 2, 3])).to_numpy()
+    rows = list(zip(log["state_gait"].to_numpy().tolist(), np.round(log["tau_l"].to_numpy(), 3).tolist(),
+                    np.round(log["tau_r"].to_numpy(), 3).tolist(), log["t"].to_numpy().tolist(), walking, strict=True))
+    clean: dict[int, set[tuple[float, float]]] = {}
+    for state, tl, tr, t, w in rows:
+        if w and t_clean <= t < t0:
+            clean.setdefault(state, set()).add((tl, tr))
+    during = [(state, (tl, tr)) for state, tl, tr, t, w in rows if w and t0 <= t < t1]
+    assert len(clean) == 3 and all(len(v) == 1 for v in clean.values()), clean  # one command pair per state
+    assert len(during) >= 20, len(during)  # not a vacuous check
+    assert all(pair in clean[state] for state, pair in during), (set(during), clean)
+    print(f"sensor flood: {len(during)} walking ticks without a fault compared, commands by state {clean}")
     _safe(rep, FAULT["BAD_FRAME"], wrong.t_start, 0.05, t2)  # the first wrong length: zero torque, latched
     _tick_kept(seen, rep, t0, t3)
     _flows(rep, t3 - 0.8, t3)
