@@ -29,48 +29,9 @@
 #include <stdint.h>
 #include <string.h>
 
+#include "fuzz_input.h"
 #include "carry_assist_dbc.h"
 #include "gs_core.h"
-
-__attribute__((noinline)) static void fuzz_fail(int line)
-{
-    volatile int where = line; /* keeps each check's trap apart in the report */
-    (void)where;
-    __builtin_trap();
-}
-
-#define CHECK(cond)              \
-    do {                         \
-        if (!(cond)) {           \
-            fuzz_fail(__LINE__); \
-        }                        \
-    } while (0)
-
-typedef struct {
-    const uint8_t *p;
-    size_t n;
-} reader;
-
-static uint8_t next(reader *r)
-{
-    uint8_t b = 0u;
-    if (r->n > 0u) {
-        b = r->p[0];
-        r->p++;
-        r->n--;
-    }
-    return b;
-}
-
-static uint32_t next32(reader *r)
-{
-    uint32_t v = 0u;
-    int i;
-    for (i = 0; i < 4; i++) {
-        v |= (uint32_t)next(r) << (8 * i);
-    }
-    return v;
-}
 
 /* The ids the binding knows and their DBC lengths (received first, then sent). */
 static const struct {

@@ -28,50 +28,11 @@
 #include <stdint.h>
 #include <string.h>
 
+#include "fuzz_input.h"
 #include "carry_assist_dbc.h"
 #include "gs_core.h"
 
-__attribute__((noinline)) static void fuzz_fail(int line)
-{
-    volatile int where = line; /* keeps each check's trap apart in the report */
-    (void)where;
-    __builtin_trap();
-}
-
-#define CHECK(cond)              \
-    do {                         \
-        if (!(cond)) {           \
-            fuzz_fail(__LINE__); \
-        }                        \
-    } while (0)
-
 #define N_INDEX 24u /* 20 parameters, 4 unknown indices */
-
-typedef struct {
-    const uint8_t *p;
-    size_t n;
-} reader;
-
-static uint8_t next(reader *r)
-{
-    uint8_t b = 0u;
-    if (r->n > 0u) {
-        b = r->p[0];
-        r->p++;
-        r->n--;
-    }
-    return b;
-}
-
-static uint32_t next32(reader *r)
-{
-    uint32_t v = 0u;
-    int i;
-    for (i = 0; i < 4; i++) {
-        v |= (uint32_t)next(r) << (8 * i);
-    }
-    return v;
-}
 
 /* The default spec's parameter ranges by index; members > 0: an enum of that many members. */
 static const double lo[CARRY_ASSIST_N_PARAMS] = {0, 0, 0.05, 0, 0, 0, 0, 0, 0, 0, 100, 0, 0, 0, 0, 0, 0, 0, 0, 0};
