@@ -39,7 +39,7 @@ MUTATION_BUDGET_S = 30
 EXECS_PER_S_FLOOR = 50  # every target runs hundreds of inputs a second even on a loaded machine
 TARGETS = [t.name for t in discover()]
 # Line coverage floors of the files each of these targets is about (its fuzz-coverage), in %.
-LINE_FLOOR = {"step": 60.0, "glue": 80.0, "params": 40.0, "socketcand": 85.0, "slcan": 90.0, "framing": 25.0}
+LINE_FLOOR = {"step": 80.0, "glue": 80.0, "params": 60.0, "socketcand": 85.0, "slcan": 90.0, "framing": 25.0}
 
 
 @dataclass(frozen=True)
