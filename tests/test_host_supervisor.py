@@ -92,3 +92,25 @@ def test_shutdown_is_safe_and_says_so(sup: Supervisor) -> None:
     sup.step(*walking())
     outputs, status = sup.shutdown()
     assert outputs["tau_l"] == outputs["tau_r"] == 0.0 and fault_names(status[1]) == ["shutdown"]
+
+
+def test_after_a_fault_torque_waits_for_the_enable_held_again(sup: Supervisor, default_spec: ir.Spec) -> None:
+    """With a ramp, the release that ends a fault gives no torque (the ramp-down the fault cut
+    short would run out in disabled): zero until the enable is held again, for a latched fault
+    and for the step's own."""
+    idx = {p.name: p.index for p in default_spec.params}
+    sup.param_request(idx["ramp"], 1.0)  # linear, 200 ms down: applied before the first tick
+    sup.param_request(idx["ramp_off_ms"], 200.0)
+    for fault in ("latched", "step"):
+        for _ in range(3):
+            assert sup.step(*walking()).outputs["tau_l"] == 2.5
+        values, ages = walking()
+        if fault == "latched":
+            sup.raise_fault(BITS.bad_frame)
+        else:
+            ages["fsr_l"] = 1000  # a stale insole: the step's fault
+        assert sup.step(values, ages).outputs["tau_l"] == 0.0
+        for _ in range(5):  # released: the fault ends, the step is disabled and still ramping down
+            r = sup.step(*walking(enable=False))
+            assert r.outputs["tau_l"] == r.outputs["tau_r"] == 0.0 and r.status[0] == 0
+        assert sup.step(*walking()).outputs["tau_l"] > 0.0  # held again: torque
