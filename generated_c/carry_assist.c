@@ -19,7 +19,7 @@
  * ordered by alignment). A build where this fails has an unusual ABI: the array size becomes -1. */
 typedef char carry_assist_inputs_unpadded[offsetof(carry_assist_inputs, enable) == 100u ? 1 : -1];
 typedef char carry_assist_params_unpadded[offsetof(carry_assist_params, ramp) == 87u ? 1 : -1];
-typedef char carry_assist_state_unpadded[offsetof(carry_assist_state, started__) == 91u ? 1 : -1];
+typedef char carry_assist_state_unpadded[offsetof(carry_assist_state, started__) == 95u ? 1 : -1];
 typedef char carry_assist_outputs_unpadded[offsetof(carry_assist_outputs, violated__) == 16u ? 1 : -1];
 
 /* ceil(ms * rate / 1000) in double precision, saturated to uint32 (semantics.ms_to_ticks). */
@@ -495,6 +495,7 @@ void carry_assist_init(carry_assist_state *s)
 {
     s->leg_l__ticks = 0u;
     s->leg_r__ticks = 0u;
+    s->gait__ticks = 0u;
     s->prev_hv_r = 0.0f;
     s->prev_hv_l = 0.0f;
     s->prev2_hv_l = 0.0f;
@@ -892,85 +893,109 @@ void carry_assist_step(carry_assist_state *s, const carry_assist_params *p, cons
     }
     /* machine gait, spec/carry_assist.yaml:106 */
     uint8_t st__gait = s->gait;
-    /* first in every state but fault: tested once, before the states' own transitions */
-    if (st__gait != CARRY_ASSIST_GAIT_FAULT && !gs_sig_sensors_ok(in, sig__av)) {
-        /* -> fault, spec/carry_assist.yaml:117: not sensors_ok */
-        st__gait = CARRY_ASSIST_GAIT_FAULT;
-        s->gait = st__gait;
-    } else {
-        switch (st__gait) {
-        case CARRY_ASSIST_GAIT_DISABLED:
-            if (in->enable && st__leg_l == CARRY_ASSIST_LEG_L_STANCE && st__leg_r == CARRY_ASSIST_LEG_R_STANCE) {
-                /* -> double_stance, spec/carry_assist.yaml:120: enable and leg_l.stance and leg_r.stance */
-                st__gait = CARRY_ASSIST_GAIT_DOUBLE_STANCE;
-                s->gait = st__gait;
-            } else if (in->enable && st__leg_l == CARRY_ASSIST_LEG_L_STANCE && st__leg_r == CARRY_ASSIST_LEG_R_SWING) {
-                /* -> single_stance_l, spec/carry_assist.yaml:121: enable and leg_l.stance and leg_r.swing */
-                st__gait = CARRY_ASSIST_GAIT_SINGLE_STANCE_L;
-                s->gait = st__gait;
-            } else if (in->enable && st__leg_r == CARRY_ASSIST_LEG_R_STANCE && st__leg_l == CARRY_ASSIST_LEG_L_SWING) {
-                /* -> single_stance_r, spec/carry_assist.yaml:122: enable and leg_r.stance and leg_l.swing */
-                st__gait = CARRY_ASSIST_GAIT_SINGLE_STANCE_R;
-                s->gait = st__gait;
-            }
-            break;
-        case CARRY_ASSIST_GAIT_DOUBLE_STANCE:
-            if (!in->enable) {
-                /* -> disabled, spec/carry_assist.yaml:119: not enable */
-                st__gait = CARRY_ASSIST_GAIT_DISABLED;
-                s->gait = st__gait;
-            } else if (st__leg_l == CARRY_ASSIST_LEG_L_STANCE && st__leg_r == CARRY_ASSIST_LEG_R_SWING) {
-                /* -> single_stance_l, spec/carry_assist.yaml:121: enable and leg_l.stance and leg_r.swing */
-                st__gait = CARRY_ASSIST_GAIT_SINGLE_STANCE_L;
-                s->gait = st__gait;
-            } else if (st__leg_r == CARRY_ASSIST_LEG_R_STANCE && st__leg_l == CARRY_ASSIST_LEG_L_SWING) {
-                /* -> single_stance_r, spec/carry_assist.yaml:122: enable and leg_r.stance and leg_l.swing */
-                st__gait = CARRY_ASSIST_GAIT_SINGLE_STANCE_R;
-                s->gait = st__gait;
-            }
-            break;
-        case CARRY_ASSIST_GAIT_SINGLE_STANCE_L:
-            if (!in->enable) {
-                /* -> disabled, spec/carry_assist.yaml:119: not enable */
-                st__gait = CARRY_ASSIST_GAIT_DISABLED;
-                s->gait = st__gait;
-            } else if (st__leg_l == CARRY_ASSIST_LEG_L_STANCE && st__leg_r == CARRY_ASSIST_LEG_R_STANCE) {
-                /* -> double_stance, spec/carry_assist.yaml:120: enable and leg_l.stance and leg_r.stance */
-                st__gait = CARRY_ASSIST_GAIT_DOUBLE_STANCE;
-                s->gait = st__gait;
-            } else if (st__leg_r == CARRY_ASSIST_LEG_R_STANCE && st__leg_l == CARRY_ASSIST_LEG_L_SWING) {
-                /* -> single_stance_r, spec/carry_assist.yaml:122: enable and leg_r.stance and leg_l.swing */
-                st__gait = CARRY_ASSIST_GAIT_SINGLE_STANCE_R;
-                s->gait = st__gait;
-            }
-            break;
-        case CARRY_ASSIST_GAIT_SINGLE_STANCE_R:
-            if (!in->enable) {
-                /* -> disabled, spec/carry_assist.yaml:119: not enable */
-                st__gait = CARRY_ASSIST_GAIT_DISABLED;
-                s->gait = st__gait;
-            } else if (st__leg_l == CARRY_ASSIST_LEG_L_STANCE && st__leg_r == CARRY_ASSIST_LEG_R_STANCE) {
-                /* -> double_stance, spec/carry_assist.yaml:120: enable and leg_l.stance and leg_r.stance */
-                st__gait = CARRY_ASSIST_GAIT_DOUBLE_STANCE;
-                s->gait = st__gait;
-            } else if (st__leg_l == CARRY_ASSIST_LEG_L_STANCE && st__leg_r == CARRY_ASSIST_LEG_R_SWING) {
-                /* -> single_stance_l, spec/carry_assist.yaml:121: enable and leg_l.stance and leg_r.swing */
-                st__gait = CARRY_ASSIST_GAIT_SINGLE_STANCE_L;
-                s->gait = st__gait;
-            }
-            break;
-        case CARRY_ASSIST_GAIT_FAULT:
-            if (!in->enable && gs_sig_sensors_ok(in, sig__av)) {
-                /* -> disabled, spec/carry_assist.yaml:118: sensors_ok and not enable */
-                st__gait = CARRY_ASSIST_GAIT_DISABLED;
-                s->gait = st__gait;
-            }
-            break;
-        default: /* defensive: not a state of gait; enter fault */
+    {
+        uint32_t t = s->gait__ticks;
+        if (t < UINT32_MAX) {
+            t++;
+        }
+        /* first in every state but fault: tested once, before the states' own transitions */
+        if (st__gait != CARRY_ASSIST_GAIT_FAULT && !gs_sig_sensors_ok(in, sig__av)) {
+            /* -> fault, spec/carry_assist.yaml:117: not sensors_ok */
             st__gait = CARRY_ASSIST_GAIT_FAULT;
             s->gait = st__gait;
-            break;
+            t = 0u;
+        } else {
+            switch (st__gait) {
+            case CARRY_ASSIST_GAIT_DISABLED:
+                if (in->enable && st__leg_l == CARRY_ASSIST_LEG_L_STANCE && st__leg_r == CARRY_ASSIST_LEG_R_STANCE) {
+                    /* -> double_stance, spec/carry_assist.yaml:120: enable and leg_l.stance and leg_r.stance */
+                    st__gait = CARRY_ASSIST_GAIT_DOUBLE_STANCE;
+                    s->gait = st__gait;
+                    t = 0u;
+                } else if (in->enable && st__leg_l == CARRY_ASSIST_LEG_L_STANCE && st__leg_r
+                          == CARRY_ASSIST_LEG_R_SWING) {
+                    /* -> single_stance_l, spec/carry_assist.yaml:121: enable and leg_l.stance and leg_r.swing */
+                    st__gait = CARRY_ASSIST_GAIT_SINGLE_STANCE_L;
+                    s->gait = st__gait;
+                    t = 0u;
+                } else if (in->enable && st__leg_r == CARRY_ASSIST_LEG_R_STANCE && st__leg_l
+                          == CARRY_ASSIST_LEG_L_SWING) {
+                    /* -> single_stance_r, spec/carry_assist.yaml:122: enable and leg_r.stance and leg_l.swing */
+                    st__gait = CARRY_ASSIST_GAIT_SINGLE_STANCE_R;
+                    s->gait = st__gait;
+                    t = 0u;
+                }
+                break;
+            case CARRY_ASSIST_GAIT_DOUBLE_STANCE:
+                if (!in->enable) {
+                    /* -> disabled, spec/carry_assist.yaml:119: not enable */
+                    st__gait = CARRY_ASSIST_GAIT_DISABLED;
+                    s->gait = st__gait;
+                    t = 0u;
+                } else if (st__leg_l == CARRY_ASSIST_LEG_L_STANCE && st__leg_r == CARRY_ASSIST_LEG_R_SWING) {
+                    /* -> single_stance_l, spec/carry_assist.yaml:121: enable and leg_l.stance and leg_r.swing */
+                    st__gait = CARRY_ASSIST_GAIT_SINGLE_STANCE_L;
+                    s->gait = st__gait;
+                    t = 0u;
+                } else if (st__leg_r == CARRY_ASSIST_LEG_R_STANCE && st__leg_l == CARRY_ASSIST_LEG_L_SWING) {
+                    /* -> single_stance_r, spec/carry_assist.yaml:122: enable and leg_r.stance and leg_l.swing */
+                    st__gait = CARRY_ASSIST_GAIT_SINGLE_STANCE_R;
+                    s->gait = st__gait;
+                    t = 0u;
+                }
+                break;
+            case CARRY_ASSIST_GAIT_SINGLE_STANCE_L:
+                if (!in->enable) {
+                    /* -> disabled, spec/carry_assist.yaml:119: not enable */
+                    st__gait = CARRY_ASSIST_GAIT_DISABLED;
+                    s->gait = st__gait;
+                    t = 0u;
+                } else if (st__leg_l == CARRY_ASSIST_LEG_L_STANCE && st__leg_r == CARRY_ASSIST_LEG_R_STANCE) {
+                    /* -> double_stance, spec/carry_assist.yaml:120: enable and leg_l.stance and leg_r.stance */
+                    st__gait = CARRY_ASSIST_GAIT_DOUBLE_STANCE;
+                    s->gait = st__gait;
+                    t = 0u;
+                } else if (st__leg_r == CARRY_ASSIST_LEG_R_STANCE && st__leg_l == CARRY_ASSIST_LEG_L_SWING) {
+                    /* -> single_stance_r, spec/carry_assist.yaml:122: enable and leg_r.stance and leg_l.swing */
+                    st__gait = CARRY_ASSIST_GAIT_SINGLE_STANCE_R;
+                    s->gait = st__gait;
+                    t = 0u;
+                }
+                break;
+            case CARRY_ASSIST_GAIT_SINGLE_STANCE_R:
+                if (!in->enable) {
+                    /* -> disabled, spec/carry_assist.yaml:119: not enable */
+                    st__gait = CARRY_ASSIST_GAIT_DISABLED;
+                    s->gait = st__gait;
+                    t = 0u;
+                } else if (st__leg_l == CARRY_ASSIST_LEG_L_STANCE && st__leg_r == CARRY_ASSIST_LEG_R_STANCE) {
+                    /* -> double_stance, spec/carry_assist.yaml:120: enable and leg_l.stance and leg_r.stance */
+                    st__gait = CARRY_ASSIST_GAIT_DOUBLE_STANCE;
+                    s->gait = st__gait;
+                    t = 0u;
+                } else if (st__leg_l == CARRY_ASSIST_LEG_L_STANCE && st__leg_r == CARRY_ASSIST_LEG_R_SWING) {
+                    /* -> single_stance_l, spec/carry_assist.yaml:121: enable and leg_l.stance and leg_r.swing */
+                    st__gait = CARRY_ASSIST_GAIT_SINGLE_STANCE_L;
+                    s->gait = st__gait;
+                    t = 0u;
+                }
+                break;
+            case CARRY_ASSIST_GAIT_FAULT:
+                if (t >= p->ramp_off_ms__ticks && !in->enable && gs_sig_sensors_ok(in, sig__av)) {
+                    /* -> disabled, spec/carry_assist.yaml:118: sensors_ok and not enable */
+                    st__gait = CARRY_ASSIST_GAIT_DISABLED;
+                    s->gait = st__gait;
+                    t = 0u;
+                }
+                break;
+            default: /* defensive: not a state of gait; enter fault */
+                st__gait = CARRY_ASSIST_GAIT_FAULT;
+                s->gait = st__gait;
+                t = 0u;
+                break;
+            }
         }
+        s->gait__ticks = t;
     }
     float so__gait__k_l;
     float so__gait__k_r;

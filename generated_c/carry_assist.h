@@ -34,8 +34,8 @@
 #endif
 
 /* sha256 of the spec text (and any --set overrides); the uint32 is its first 8 hex digits. */
-#define CARRY_ASSIST_SPEC_HASH "954a49c9f87edc25a5f7b4046866b5fbac0ef70d36361703d93ebb77309720ef"
-#define CARRY_ASSIST_SPEC_HASH32 UINT32_C(0x954a49c9)
+#define CARRY_ASSIST_SPEC_HASH "0cf0339ab05472fda476f058d6af8064a6d720867016a6140d04d004e5aea762"
+#define CARRY_ASSIST_SPEC_HASH32 UINT32_C(0x0cf0339a)
 #define CARRY_ASSIST_RATE_HZ 100.0
 #define CARRY_ASSIST_N_INPUTS 6
 #define CARRY_ASSIST_N_PARAMS 20
@@ -189,8 +189,8 @@ typedef struct {
     float ramp_on_ms; /* [0, 500], spec/carry_assist.yaml:37 */
     float ramp_off_ms; /* [0, 500], spec/carry_assist.yaml:38 */
     uint32_t debounce_ms__ticks; /* derived: ceil(debounce_ms * rate / 1000) */
-    uint32_t ramp_on_ms__ticks; /* derived: ceil(ramp_on_ms * rate / 1000) */
     uint32_t ramp_off_ms__ticks; /* derived: ceil(ramp_off_ms * rate / 1000) */
+    uint32_t ramp_on_ms__ticks; /* derived: ceil(ramp_on_ms * rate / 1000) */
     float fsr2_avg_ms__alpha; /* derived: low-pass coefficient dt / (fsr2_avg_ms + dt) */
     float hip_lp_ms__alpha; /* derived: low-pass coefficient dt / (hip_lp_ms + dt) */
     uint8_t framework; /* enum foot_sensors, foot_sensors_2, actuators_velocity, spec/carry_assist.yaml:19 */
@@ -203,6 +203,7 @@ typedef struct {
 typedef struct {
     uint32_t leg_l__ticks; /* ticks since it entered that state, saturating */
     uint32_t leg_r__ticks; /* ticks since it entered that state, saturating */
+    uint32_t gait__ticks; /* ticks since it entered that state, saturating */
     float prev_hv_r; /* last tick's value */
     float prev_hv_l; /* last tick's value */
     float prev2_hv_l; /* last tick's value */

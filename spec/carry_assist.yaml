@@ -112,10 +112,10 @@ machines:
       double_stance:   {out: {k_l: k_double, k_r: k_double}}
       single_stance_l: {out: {k_l: k_single, k_r: k_swing}}
       single_stance_r: {out: {k_l: k_swing,  k_r: k_single}}
-      fault:           {doc: "a needed input is stale, NaN or out of range; zero torque until inputs are good and enable is released"}
+      fault:           {doc: "a needed input is stale, NaN or out of range; zero torque until inputs are good, the ramps cut short have run out and enable is released"}
     transitions:
       - {from: "*", to: fault, priority: 0, when: "not sensors_ok"}
-      - {from: fault, to: disabled, when: "sensors_ok and not enable"}
+      - {from: fault, to: disabled, after_ms: ramp_off_ms, when: "sensors_ok and not enable"}  # a ramp the fault cut short must not resume as torque
       - {from: "*", except: [fault], to: disabled, priority: 1, when: "not enable"}
       - {from: [disabled, single_stance_l, single_stance_r], to: double_stance, priority: 2, when: "enable and leg_l.stance and leg_r.stance"}
       - {from: [disabled, double_stance, single_stance_r], to: single_stance_l, priority: 2, when: "enable and leg_l.stance and leg_r.swing"}

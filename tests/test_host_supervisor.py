@@ -110,7 +110,12 @@ def test_after_a_fault_torque_waits_for_the_enable_held_again(sup: Supervisor, d
         else:
             ages["fsr_l"] = 1000  # a stale insole: the step's fault
         assert sup.step(values, ages).outputs["tau_l"] == 0.0
-        for _ in range(5):  # released: the fault ends, the step is disabled and still ramping down
+        # released: the fault ends (the step's own after the 200 ms its ramps need to run out);
+        # disabled, a supervisor fault leaves the step's ramp still running down
+        states = []
+        for _ in range(25):
             r = sup.step(*walking(enable=False))
-            assert r.outputs["tau_l"] == r.outputs["tau_r"] == 0.0 and r.status[0] == 0
+            assert r.outputs["tau_l"] == r.outputs["tau_r"] == 0.0
+            states.append(r.status[0])
+        assert states[-1] == 0 and (fault == "latched") == (states[0] == 0)
         assert sup.step(*walking()).outputs["tau_l"] > 0.0  # held again: torque

@@ -25,7 +25,7 @@ from gaitspec import ir
 from gaitspec.can import codec
 from gaitspec.sim.can.inputs import InputTable
 from gaitspec.sim.can.steppers import ModelStepper
-from gaitspec.sim.can.supervisor import Supervisor, fault_bits
+from gaitspec.sim.can.supervisor import Checkpoint, Supervisor, fault_bits
 
 
 @dataclass
@@ -81,7 +81,7 @@ class _Quantiser:
 
 @dataclass
 class _Tick:
-    checkpoint: tuple[Any, ...]  # the supervisor before the tick's step
+    checkpoint: Checkpoint  # the supervisor before the tick's step
     values: dict[str, Any]
     ages: dict[str, int]
     expected: dict[str, float] = field(default_factory=dict)
@@ -119,9 +119,9 @@ class _Replayer:
         for i in range(k, len(self.ticks)):
             if i > k:  # what arrived between the ticks: parameter requests, faults
                 cp = self.ticks[i].checkpoint
-                self.sup.queue = list(cp[5])
-                self.sup.pending |= cp[2]
-                self.sup.refused_since_tick = self.sup.refused_since_tick or cp[4]
+                self.sup.queue = list(cp.queue)
+                self.sup.pending |= cp.pending
+                self.sup.refused_since_tick = self.sup.refused_since_tick or cp.refused_since_tick
             self._step(self.ticks[i])
         self.res.port_faults.append(k)
         self.unconfirmed = k

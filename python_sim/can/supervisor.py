@@ -63,6 +63,23 @@ class Counters:
     ticks_safe: int = 0
 
 
+@dataclass(frozen=True)
+class Checkpoint:
+    """The supervisor and its stepper between two ticks (Supervisor.checkpoint)."""
+
+    tick: int
+    latched: int
+    pending: int
+    seen: int
+    refused_since_tick: bool
+    enabled: bool
+    rearm: bool
+    queue: tuple[tuple[int, float], ...]
+    last_states: dict[str, int]
+    n: Counters
+    stepper: Any
+
+
 @dataclass
 class TickResult:
     outputs: dict[str, float]
@@ -163,17 +180,18 @@ class Supervisor:
         self.last_states = states
         return TickResult(outputs, states, status, acks)
 
-    def checkpoint(self) -> tuple[Any, ...]:
+    def checkpoint(self) -> Checkpoint:
         """Everything a tick changes, to run it again (the replay does, when the runtime's port
         detected a fault the log cannot show)."""
-        return (self.tick, self.latched, self.pending, self.seen, self.refused_since_tick, self.enabled,
-                list(self.queue), dict(self.last_states), replace(self.n), self.stepper.snapshot(), self.rearm)
+        return Checkpoint(self.tick, self.latched, self.pending, self.seen, self.refused_since_tick, self.enabled,
+                          self.rearm, tuple(self.queue), dict(self.last_states), replace(self.n),
+                          self.stepper.snapshot())
 
-    def restore(self, cp: tuple[Any, ...]) -> None:
-        (self.tick, self.latched, self.pending, self.seen, self.refused_since_tick, self.enabled, queue, states, n,
-         snap, self.rearm) = cp
-        self.queue, self.last_states, self.n = list(queue), dict(states), replace(n)
-        self.stepper.restore(snap)
+    def restore(self, cp: Checkpoint) -> None:
+        self.tick, self.latched, self.pending, self.seen = cp.tick, cp.latched, cp.pending, cp.seen
+        self.refused_since_tick, self.enabled, self.rearm = cp.refused_since_tick, cp.enabled, cp.rearm
+        self.queue, self.last_states, self.n = list(cp.queue), dict(cp.last_states), replace(cp.n)
+        self.stepper.restore(cp.stepper)
 
     def safe_outputs(self) -> dict[str, float]:
         return {o.name: o.safe for o in self.spec.outputs}

@@ -13,7 +13,7 @@ import numpy as np
 
 GENERATOR_FORMAT = 3
 SPEC_NAME = "carry_assist"
-SPEC_HASH = "954a49c9f87edc25a5f7b4046866b5fbac0ef70d36361703d93ebb77309720ef"
+SPEC_HASH = "0cf0339ab05472fda476f058d6af8064a6d720867016a6140d04d004e5aea762"
 RATE_HZ = 100.0
 R = np.float32
 REAL = "float32"
@@ -156,8 +156,8 @@ class Params:
 
     def _derive(self) -> None:
         self.debounce_ms__ticks = _ms_to_ticks(float(self.debounce_ms))
-        self.ramp_on_ms__ticks = _ms_to_ticks(float(self.ramp_on_ms))
         self.ramp_off_ms__ticks = _ms_to_ticks(float(self.ramp_off_ms))
+        self.ramp_on_ms__ticks = _ms_to_ticks(float(self.ramp_on_ms))
         self.fsr2_avg_ms__alpha = R(_alpha(float(self.fsr2_avg_ms)))
         self.hip_lp_ms__alpha = R(_alpha(float(self.hip_lp_ms)))
 
@@ -193,6 +193,7 @@ class State:
         self.leg_r = 0  # stance
         self.leg_r__ticks = 0
         self.gait = 0  # disabled
+        self.gait__ticks = 0
         self._prev = [C_0, C_0, C_0, C_0]
         self._lp = [C_0, C_0, C_0, C_0, C_0, C_0]
         self._ramp_y = [C_0, C_0]
@@ -324,46 +325,66 @@ def step(s: State, p: Params, inp: Mapping[str, Any]) -> dict[str, Any]:
     s.leg_r__ticks = t
     # machine gait, spec/carry_assist.yaml:106
     st_gait = s.gait
+    t = s.gait__ticks
+    t = t + 1 if t < U32_MAX else t
     if st_gait == 0:  # disabled
         if not sig_sensors_ok:  # -> fault, spec/carry_assist.yaml:117: not sensors_ok
             st_gait = 4
+            t = 0
         elif in_enable and st_leg_l == 0 and st_leg_r == 0:  # -> double_stance, spec/carry_assist.yaml:120: enable and leg_l.stance and leg_r.stance
             st_gait = 1
+            t = 0
         elif in_enable and st_leg_l == 0 and st_leg_r == 1:  # -> single_stance_l, spec/carry_assist.yaml:121: enable and leg_l.stance and leg_r.swing
             st_gait = 2
+            t = 0
         elif in_enable and st_leg_r == 0 and st_leg_l == 1:  # -> single_stance_r, spec/carry_assist.yaml:122: enable and leg_r.stance and leg_l.swing
             st_gait = 3
+            t = 0
     elif st_gait == 1:  # double_stance
         if not sig_sensors_ok:  # -> fault, spec/carry_assist.yaml:117: not sensors_ok
             st_gait = 4
+            t = 0
         elif not in_enable:  # -> disabled, spec/carry_assist.yaml:119: not enable
             st_gait = 0
+            t = 0
         elif in_enable and st_leg_l == 0 and st_leg_r == 1:  # -> single_stance_l, spec/carry_assist.yaml:121: enable and leg_l.stance and leg_r.swing
             st_gait = 2
+            t = 0
         elif in_enable and st_leg_r == 0 and st_leg_l == 1:  # -> single_stance_r, spec/carry_assist.yaml:122: enable and leg_r.stance and leg_l.swing
             st_gait = 3
+            t = 0
     elif st_gait == 2:  # single_stance_l
         if not sig_sensors_ok:  # -> fault, spec/carry_assist.yaml:117: not sensors_ok
             st_gait = 4
+            t = 0
         elif not in_enable:  # -> disabled, spec/carry_assist.yaml:119: not enable
             st_gait = 0
+            t = 0
         elif in_enable and st_leg_l == 0 and st_leg_r == 0:  # -> double_stance, spec/carry_assist.yaml:120: enable and leg_l.stance and leg_r.stance
             st_gait = 1
+            t = 0
         elif in_enable and st_leg_r == 0 and st_leg_l == 1:  # -> single_stance_r, spec/carry_assist.yaml:122: enable and leg_r.stance and leg_l.swing
             st_gait = 3
+            t = 0
     elif st_gait == 3:  # single_stance_r
         if not sig_sensors_ok:  # -> fault, spec/carry_assist.yaml:117: not sensors_ok
             st_gait = 4
+            t = 0
         elif not in_enable:  # -> disabled, spec/carry_assist.yaml:119: not enable
             st_gait = 0
+            t = 0
         elif in_enable and st_leg_l == 0 and st_leg_r == 0:  # -> double_stance, spec/carry_assist.yaml:120: enable and leg_l.stance and leg_r.stance
             st_gait = 1
+            t = 0
         elif in_enable and st_leg_l == 0 and st_leg_r == 1:  # -> single_stance_l, spec/carry_assist.yaml:121: enable and leg_l.stance and leg_r.swing
             st_gait = 2
+            t = 0
     elif st_gait == 4:  # fault
-        if sig_sensors_ok and not in_enable:  # -> disabled, spec/carry_assist.yaml:118: sensors_ok and not enable
+        if t >= p.ramp_off_ms__ticks and sig_sensors_ok and not in_enable:  # -> disabled, spec/carry_assist.yaml:118: sensors_ok and not enable
             st_gait = 0
+            t = 0
     s.gait = st_gait
+    s.gait__ticks = t
     out_gait_k_l = C_0 if st_gait == 0 else p.k_double if st_gait == 1 else p.k_single if st_gait == 2 else p.k_swing if st_gait == 3 else C_0
     out_gait_k_r = C_0 if st_gait == 0 else p.k_double if st_gait == 1 else p.k_swing if st_gait == 2 else p.k_single if st_gait == 3 else C_0
     # outputs, from the post-transition states

@@ -8,7 +8,7 @@ branch coverage of the files it is about, findings), then the coverage per sourc
 each finding's reproducer and report. Exit status 1 when there is a finding. --keep-corpus DIR
 copies each final corpus to DIR/<target>/ (to seed the next campaign, or to grow the committed
 seeds by hand with a minimised selection: never the whole corpus). --cflags adds compiler flags
-to every target (e.g. --cflags=-DFUZZ_REARM enables the checks of the open findings).
+to every target (e.g. --cflags=-DNDEBUG).
 """
 
 from __future__ import annotations

@@ -150,11 +150,10 @@ static bool finite(float x) { return (x - x) == 0.0f; }
 
 static bool ramping(const carry_assist_ramp *r) { return r->k < r->n; }
 
-#if defined(FUZZ_REARM)
 /* After a fault, torque flows again only once the operator presses the enable (fresh and held):
- * releasing it, which ends the fault, gives none (no leftover of a ramp that was cut off).
- * An open finding (docs/robustness.md): with a ramp shape and ramp_off_ms > 0 the ramp-down
- * that began in the fault goes on in disabled, as torque; built only with -DFUZZ_REARM. */
+ * releasing it, which ends the fault, gives none (no leftover of a ramp that was cut off). This
+ * found the fault leaving for disabled before the ramps it cut short had run out; the spec's
+ * fault -> disabled transition now waits ramp_off_ms. */
 static void check_rearm(const carry_assist_state *s, const carry_assist_inputs *in, const carry_assist_outputs *o,
                         bool *after_fault)
 {
@@ -169,7 +168,6 @@ static void check_rearm(const carry_assist_state *s, const carry_assist_inputs *
         *after_fault = true;
     }
 }
-#endif
 
 static void check_tick(const carry_assist_state *s, const carry_assist_params *p, const carry_assist_inputs *in,
                        const carry_assist_outputs *o, uint8_t gait_before)
@@ -216,9 +214,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
     carry_assist_inputs in;
     carry_assist_outputs o;
     unsigned ops = 0u;
-#if defined(FUZZ_REARM)
     bool after_fault = false;
-#endif
     carry_assist_params_init(&p);
     carry_assist_init(&s);
     memset(&in, 0, sizeof in); /* zero loads, still hips, fresh, enable released */
@@ -291,9 +287,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
             const uint8_t gait_before = s.gait;
             carry_assist_step(&s, &p, &in, &o);
             check_tick(&s, &p, &in, &o, gait_before);
-#if defined(FUZZ_REARM)
             check_rearm(&s, &in, &o, &after_fault);
-#endif
         }
     }
     return 0;
