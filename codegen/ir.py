@@ -306,6 +306,7 @@ class Spec:
     doc: str = ""
     fault_bound_ms: float | None = None
     max_rate: dict[str, float] = field(default_factory=dict)  # output -> max |d/dt| per s
+    name_loc: Loc | None = field(default=None, compare=False)  # where `name:` is written
 
     def __repr__(self) -> str:  # short: test tools print examples that hold a Spec
         return f"Spec({self.name!r}, {self.file!r}, {self.real}, {self.rate_hz:g} Hz)"

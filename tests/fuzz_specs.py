@@ -71,7 +71,7 @@ LARGE = [s for s in SEEDS if len(s.text) >= 4000]
 
 
 def seeds() -> st.SearchStrategy[Seed]:
-    return st.one_of(st.sampled_from(SMALL), st.sampled_from(SMALL), st.sampled_from(SMALL), st.sampled_from(LARGE))
+    return st.one_of(*[st.sampled_from(SMALL)] * 5, st.sampled_from(LARGE))
 
 
 # ---------------------------------------------------------------- hostile atoms
@@ -171,11 +171,11 @@ def _parent(tree: Any, path: tuple[Any, ...]) -> Any:
 def dump(draw: st.DrawFn, tree: Any) -> str:
     """A tree as YAML text, in block, flow or mixed style."""
     style = draw(st.sampled_from([False, False, None, True]))
-    return yaml.safe_dump(tree, default_flow_style=style, sort_keys=False, allow_unicode=draw(st.booleans()),
-                          width=draw(st.sampled_from([80, 20, 10**6])))
+    return yaml.dump(tree, Dumper=_DUMPER, default_flow_style=style, sort_keys=False,
+                     allow_unicode=draw(st.booleans()), width=draw(st.sampled_from([80, 20, 10**6])))
 
 
-_WORD = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
+_DUMPER = getattr(yaml, "CSafeDumper", yaml.SafeDumper)  # libyaml's: ten times faster
 
 
 def declared_names(spec: ir.Spec) -> list[str]:

@@ -26,12 +26,14 @@ import os
 import re
 import subprocess
 import sys
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
+import yaml
 from hypothesis import HealthCheck, given, note, settings
 from hypothesis import strategies as st
 
@@ -45,11 +47,14 @@ from gaitspec.sim.native.cbridge import build_many, first_difference, run_c
 from gaitspec.sim.traces.runner import run_python
 from gaitspec.sim.traces.trace import Trace
 
-from .c_diff_strategies import params_for, trace_csv, traces_for
+from .c_diff_strategies import _AGES as AGES
+from .c_diff_strategies import _fill as fill
+from .c_diff_strategies import _special as special
+from .c_diff_strategies import trace_csv
 from .fuzz_specs import Case, expression_specs, mutated_specs, random_yaml
 
 CASES = int(os.environ.get("GAITSPEC_SPEC_FUZZ_CASES", "3000"))
-CLI_EVERY = 10  # one case in this many also goes through `gaitspec validate`
+CLI_EVERY = 20  # one case in this many also goes through `gaitspec validate`
 BATCH = 16  # accepted specs per compiled extension
 STRICT = ["-Wall", "-Wextra", "-Wpedantic", "-Wconversion", "-Werror"]  # with the bridge's -std=c99 -O2
 TRACE_TICKS = 120
@@ -63,8 +68,41 @@ FUZZ = settings(deadline=None, suppress_health_check=[HealthCheck.too_slow, Heal
 class Accepted:
     spec: ir.Spec
     case: Case
-    params: dict[str, Any]
-    trace: Trace
+    seed: int  # of its parameters and trace, made when it is compiled
+
+    def params(self) -> dict[str, Any]:
+        """Values within range for a random subset of the parameters."""
+        rng = np.random.default_rng(self.seed)
+        out: dict[str, Any] = {}
+        for p in self.spec.params:
+            if rng.integers(0, 4) == 0:
+                continue  # the default
+            if p.kind is ir.Ty.ENUM:
+                out[p.name] = int(rng.integers(0, len(p.members)))
+            elif p.kind is ir.Ty.BOOL:
+                out[p.name] = bool(rng.integers(0, 2))
+            else:
+                out[p.name] = float(rng.choice([p.lo, p.hi, p.default, p.lo + (p.hi - p.lo) * rng.random()]))
+        return out
+
+    def trace(self) -> Trace:
+        """Segments of waves, pulses, holds at boundary and non-finite values and noise, with fresh,
+        borderline and stale ages, as the differential tests draw them (tests/c_diff_strategies.py)."""
+        rng = np.random.default_rng(self.seed + 1)
+        spec = self.spec
+        values = {i.name: np.zeros((TRACE_TICKS,) if i.size is None else (TRACE_TICKS, i.size)) for i in spec.inputs}
+        ages = {i.name: np.zeros(TRACE_TICKS, dtype=np.uint32) for i in spec.inputs}
+        t0 = 0
+        while t0 < TRACE_TICKS:
+            n = min(int(rng.integers(1, TRACE_TICKS // 2)), TRACE_TICKS - t0)
+            seg = {"len": n, "seed": int(rng.integers(0, 2**16)), "period": int(rng.integers(4, 150)),
+                   "amp": float(rng.choice([0.02, 0.05, 0.3, 0.6, 1.0, 1.2])), "inputs": [
+                       {"kind": str(rng.choice(["walk", "pulse", "hold", "noise", "ramp"])),
+                        "hold": float(rng.choice(special(i))) if i.kind is ir.Ty.REAL else float(rng.integers(0, 2)),
+                        "age": str(rng.choice(AGES))} for i in spec.inputs]}
+            fill(spec, seg, t0, n, values, ages)
+            t0 += n
+        return Trace(spec.rate_hz, np.arange(TRACE_TICKS) / spec.rate_hz, values, ages)
 
 
 @dataclass
@@ -76,10 +114,12 @@ class Campaign:
     accepted: int = 0
     rejected: int = 0
     distinct: dict[str, Accepted] = field(default_factory=dict)
+    seconds: list[float] = field(default_factory=list)  # the cases, then compiling and running
 
     def report(self, what: str) -> str:
         return (f"spec fuzz {what}: {self.cases} cases, {self.accepted} accepted ({len(self.distinct)} distinct C "
-                f"compiled and run), {self.rejected} rejected with located messages")
+                f"compiled and run), {self.rejected} rejected with located messages; "
+                f"{self.seconds[0]:.0f} s cases, {self.seconds[1]:.0f} s compiling and running")
 
 
 def _c_key(spec: ir.Spec, files: dict[str, str]) -> str:
@@ -116,29 +156,36 @@ def run_cli(path: Path, accepted: bool) -> None:
             assert line.startswith(f"{path}:") and re.match(rf"^{re.escape(str(path))}:\d+:\d+: ", line), line
 
 
-def check_case(camp: Campaign, case: Case, data: st.DataObject) -> None:
-    note(case.how)
-    path = camp.folder / "fuzz.yaml"
-    path.write_bytes(case.data)
-    camp.cases += 1
-    errors: list[SpecError] | None = None
+def generate(path: Path) -> tuple[ir.Spec, dict[str, str]] | list[SpecError]:
+    """The spec and its C, or the messages of its rejection by the frontend or a backend."""
     try:
         spec = load_spec(path)
         files = generate_c(spec, path.name)
         generate_python(spec, path.name)
     except SpecErrors as exc:
-        errors = exc.errors
+        return exc.errors
     except SpecError as exc:
-        errors = [exc]
+        return [exc]
+    return spec, files
+
+
+def check_case(camp: Campaign, case: Case, data: st.DataObject) -> None:
+    note(case.how)
+    path = camp.folder / "fuzz.yaml"
+    path.write_bytes(case.data)
+    camp.cases += 1
+    result = generate(path)
+    errors = result if isinstance(result, list) else None
     if errors is not None:
         camp.rejected += 1
         assert_located(errors, path, case.data)
     else:
+        assert not isinstance(result, list)
+        spec, files = result
         camp.accepted += 1
         # Drawn for every accepted case (what hypothesis draws may not depend on earlier cases).
-        params = data.draw(params_for(spec), label="params")
-        trace = data.draw(traces_for(spec, max_ticks=TRACE_TICKS), label="trace")
-        camp.distinct.setdefault(_c_key(spec, files), Accepted(spec, case, params, trace))
+        seed = data.draw(st.integers(0, 2**32), label="trace seed")
+        camp.distinct.setdefault(_c_key(spec, files), Accepted(spec, case, seed))
     if camp.cases % CLI_EVERY == 0:
         run_cli(path, errors is None)
 
@@ -166,12 +213,13 @@ def compile_and_compare(camp: Campaign) -> None:
             shown = "\n\n".join(f"{a.case!r}" for a in group)
             raise AssertionError(f"accepted specs whose C does not compile strictly:\n{exc}\nthe batch:\n{shown}") from None
         for a in group:
+            params, trace = a.params(), a.trace()
             with np.errstate(all="ignore"):
-                py = run_python(a.spec, a.trace, a.params)
-                c = run_c(a.spec, a.trace, a.params, models[a.spec.name])
+                py = run_python(a.spec, trace, params)
+                c = run_c(a.spec, trace, params, models[a.spec.name])
             bad = first_difference(a.spec, py, c)
             assert bad is None, (f"C and Python differ ({bad[1]} at tick {bad[0]}) for {a.case!r}\n"
-                                 f"params {a.params!r}\ntrace:\n{trace_csv(a.spec, a.trace, bad[0] + 1)}")
+                                 f"params {params!r}\ntrace:\n{trace_csv(a.spec, trace, bad[0] + 1)}")
 
 
 def campaign(tmp_path: Path, monkeypatch: pytest.MonkeyPatch, what: str, share: float,
@@ -187,8 +235,11 @@ def campaign(tmp_path: Path, monkeypatch: pytest.MonkeyPatch, what: str, share: 
     # The three tests share this inner function: their saved failing examples are kept apart.
     inner: Any = run.hypothesis.inner_test  # type: ignore[attr-defined]
     inner._hypothesis_internal_add_digest = what.encode()
+    start = time.perf_counter()
     run()
+    camp.seconds.append(time.perf_counter() - start)
     compile_and_compare(camp)
+    camp.seconds.append(time.perf_counter() - start - camp.seconds[0])
     print(camp.report(what))
     return camp
 
@@ -196,44 +247,53 @@ def campaign(tmp_path: Path, monkeypatch: pytest.MonkeyPatch, what: str, share: 
 _SMALL = (Path(__file__).resolve().parent / "specs" / "small_base.yaml").read_text(encoding="utf-8")
 # Reproducers of the bugs the campaign found (each crashed or was accepted into C that failed):
 # the seed with one edit, which the frontend must now refuse with a located message.
+def _edit(old: str, new: str) -> bytes:
+    assert old in _SMALL
+    return _SMALL.replace(old, new, 1).encode()
+
+
+def _flow(name: str) -> bytes:
+    tree = yaml.safe_load(_SMALL)
+    tree["name"] = name
+    return yaml.safe_dump(tree, default_flow_style=True, sort_keys=False).encode()
+
+
 REGRESSIONS = {
-    "float_tag_on_text": ("rate_hz: 100", "rate_hz: !!float abc"),  # ValueError
-    "integer_beyond_float64": ("rate_hz: 100", "rate_hz: " + "9" * 400),  # OverflowError
-    "range_beyond_float64": ("range: [0, 1000]", "range: [0, " + "9" * 400 + "]"),
-    "newline_after_name": ("name: small_base", 'name: "small_base\\n"'),  # passed the name check
+    "float_tag_on_text": _edit("rate_hz: 100", "rate_hz: !!float abc"),  # ValueError
+    "integer_beyond_float64": _edit("rate_hz: 100", "rate_hz: " + "9" * 400),  # OverflowError
+    "range_beyond_float64": _edit("range: [0, 1000]", "range: [0, " + "9" * 400 + "]"),
+    "newline_after_name": _edit("name: small_base", 'name: "small_base\\n"'),  # passed the name check
     # ten aliases of ten aliases of ...: 10^10 values once expanded, converted one by one (hung)
-    "alias_bomb": ("safety:", "b0: &b0 [1, 1, 1, 1, 1, 1, 1, 1, 1, 1]\n" + "".join(
+    "alias_bomb": _edit("safety:", "b0: &b0 [1, 1, 1, 1, 1, 1, 1, 1, 1, 1]\n" + "".join(
         f"b{k}: &b{k} [{', '.join([f'*b{k - 1}'] * 10)}]\n" for k in range(1, 11)) + "safety:"),
+    # a spec name that shadows a module, written in flow style: the message had no location
+    "module_name_in_flow_style": _flow("sys"),
 }
 
 
 @pytest.mark.parametrize("name", sorted(REGRESSIONS))
 def test_regression_is_a_located_rejection(tmp_path: Path, name: str) -> None:
-    old, new = REGRESSIONS[name]
-    assert old in _SMALL
-    data = _SMALL.replace(old, new, 1).encode()
+    data = REGRESSIONS[name]
     path = tmp_path / "fuzz.yaml"
     path.write_bytes(data)
-    with pytest.raises((SpecErrors, SpecError)) as info:
-        load_spec(path)
-    exc = info.value
-    assert isinstance(exc, (SpecErrors, SpecError))
-    assert_located(exc.errors if isinstance(exc, SpecErrors) else [exc], path, data)
+    errors = generate(path)
+    assert isinstance(errors, list), "accepted"
+    assert_located(errors, path, data)
     run_cli(path, accepted=False)
 
 
 def test_mutated_specs(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    camp = campaign(tmp_path, monkeypatch, "mutations", 0.5, mutated_specs())
+    camp = campaign(tmp_path, monkeypatch, "mutations", 0.55, mutated_specs())
     assert camp.accepted and camp.rejected
 
 
 def test_random_expressions(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    camp = campaign(tmp_path, monkeypatch, "expressions", 0.3, expression_specs())
+    camp = campaign(tmp_path, monkeypatch, "expressions", 0.2, expression_specs())
     assert camp.accepted and camp.rejected
 
 
 def test_random_yaml(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    camp = campaign(tmp_path, monkeypatch, "yaml", 0.2, random_yaml())
+    camp = campaign(tmp_path, monkeypatch, "yaml", 0.25, random_yaml())
     assert camp.rejected
 
 

@@ -24,7 +24,9 @@ PY_MODULES = frozenset({*sys.stdlib_module_names, "numpy", "gaitspec", "cffi"})
 
 
 def _name_loc(spec: ir.Spec) -> Loc | None:
-    """Where the spec's `name:` is written (the IR keeps no location for it)."""
+    """Where the spec's `name:` is written (read again for an IR built without the location)."""
+    if spec.name_loc is not None:
+        return spec.name_loc
     try:
         lines = Path(spec.file).read_text(encoding="utf-8").splitlines()
     except (OSError, UnicodeDecodeError):

@@ -107,6 +107,7 @@ def _build(ctx: Context, overrides: dict[str, str]) -> ir.Spec:
         doc=doc(top),
         fault_bound_ms=fault_bound,
         max_rate=max_rate,
+        name_loc=top.entries["name"][1].loc,
     )
 
 
