@@ -65,13 +65,14 @@ def _seeds() -> list[Seed]:
 
 
 SEEDS = _seeds()
-# The small specs parse in a few milliseconds, the default spec in 40: most cases use them.
+# The small specs parse and generate in 15 ms, the default spec in 150 (and compiles five times
+# slower): nine cases in ten use them.
 SMALL = [s for s in SEEDS if len(s.text) < 4000]
 LARGE = [s for s in SEEDS if len(s.text) >= 4000]
 
 
 def seeds() -> st.SearchStrategy[Seed]:
-    return st.one_of(*[st.sampled_from(SMALL)] * 5, st.sampled_from(LARGE))
+    return st.one_of(*[st.sampled_from(SMALL)] * 9, st.sampled_from(LARGE))
 
 
 # ---------------------------------------------------------------- hostile atoms

@@ -268,6 +268,7 @@ REGRESSIONS = {
         f"b{k}: &b{k} [{', '.join([f'*b{k - 1}'] * 10)}]\n" for k in range(1, 11)) + "safety:"),
     # a spec name that shadows a module, written in flow style: the message had no location
     "module_name_in_flow_style": _flow("sys"),
+    "subnormal_rate": _edit("rate_hz: 100", "rate_hz: 1.0e-320"),  # OverflowError in the C backend
 }
 
 
@@ -282,18 +283,20 @@ def test_regression_is_a_located_rejection(tmp_path: Path, name: str) -> None:
     run_cli(path, accepted=False)
 
 
+# Shares of CASES: a random expression is mostly accepted into C of its own (compiling it is most
+# of the cost), a mutated spec or YAML mostly rejected.
 def test_mutated_specs(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    camp = campaign(tmp_path, monkeypatch, "mutations", 0.55, mutated_specs())
+    camp = campaign(tmp_path, monkeypatch, "mutations", 0.5, mutated_specs())
     assert camp.accepted and camp.rejected
 
 
 def test_random_expressions(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    camp = campaign(tmp_path, monkeypatch, "expressions", 0.2, expression_specs())
+    camp = campaign(tmp_path, monkeypatch, "expressions", 0.1, expression_specs())
     assert camp.accepted and camp.rejected
 
 
 def test_random_yaml(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    camp = campaign(tmp_path, monkeypatch, "yaml", 0.25, random_yaml())
+    camp = campaign(tmp_path, monkeypatch, "yaml", 0.4, random_yaml())
     assert camp.rejected
 
 

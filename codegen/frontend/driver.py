@@ -45,8 +45,9 @@ def _header(ctx: Context, top: Map) -> tuple[str, float]:
     if rate_node is None:
         raise SpecError(top.loc, "missing 'rate_hz'")
     rate = number(rate_node, "rate_hz", top.loc)
-    if not (0 < rate <= 100000) or not math.isfinite(rate):
-        raise SpecError(rate_node.loc, "rate_hz must be in (0, 100000]")
+    # A floor, not just > 0: at 1e-320 Hz the tick lasts infinitely many ms and the backends overflow.
+    if not (0.001 <= rate <= 100000) or not math.isfinite(rate):
+        raise SpecError(rate_node.loc, "rate_hz must be in [0.001, 100000]")
     if (rnode := top.get("real")) is not None:
         ctx.real = text(rnode, "real", top.loc)
         if ctx.real not in ("float32", "float64"):
