@@ -340,8 +340,10 @@ def test_generated_c_reads_like_hand_written_code() -> None:
     for case in re.split(r"\n\s*case ", source[source.index("void carry_assist_step("):]):
         if "(!in->enable)" in case:
             assert "in->enable &&" not in case.split("(!in->enable)", 1)[1], case
-    # what nothing reads is not computed: the gait machine waits on nothing, fs8 is read by nothing
-    assert "gait__ticks" not in header and "sig__fs8" not in source and "(void)" not in source.split("_step(")[1]
+    # what nothing reads is not computed: fs8 is read by nothing; the gait machine counts its
+    # ticks only for the one wait it has (fault -> disabled after ramp_off_ms)
+    assert "sig__fs8" not in source and "(void)" not in source.split("_step(")[1]
+    assert source.count("t >= p->ramp_off_ms__ticks") == 1
     assert "const char *carry_assist_gait_state_name(uint8_t state);" in header
 
 

@@ -33,12 +33,8 @@
 #include "gs_protocol.h"
 #include "gs_transport.h"
 
-#define CHECK(cond)                \
-    do {                           \
-        if (!(cond)) {             \
-            __builtin_trap();      \
-        }                          \
-    } while (0)
+#include "fuzz_frames.h"
+#include "fuzz_input.h"
 
 #define MAX_FRAMES 32768 /* more than the shortest frames 17 x 4096 bytes can hold */
 #define MAX_CUTS 24 /* reads per chunked run: enough to cut many messages, few system calls */
@@ -157,11 +153,6 @@ static void feed(run *r, const uint8_t *p, size_t n)
         CHECK(r->t.conns[0].fd >= 0); /* a device connection is never dropped for its input */
         CHECK(++spins < 1000000);     /* the transport keeps reading what is there */
     }
-}
-
-static int same_frame(const gs_frame *a, const gs_frame *b)
-{
-    return a->id == b->id && a->len == b->len && a->flags == b->flags && memcmp(a->data, b->data, a->len) == 0;
 }
 
 static void check_frame(const gs_frame *f, int slcan)

@@ -28,7 +28,7 @@ typedef struct {
 } reader;
 
 /* The next byte; 0 once the input is used up. */
-static uint8_t next(reader *r)
+static inline uint8_t next(reader *r)
 {
     uint8_t b = 0u;
     if (r->n > 0u) {
@@ -40,7 +40,7 @@ static uint8_t next(reader *r)
 }
 
 /* Four bytes, little-endian. */
-static uint32_t next32(reader *r)
+static inline uint32_t next32(reader *r)
 {
     uint32_t v = 0u;
     int i;

@@ -33,28 +33,10 @@
 #include "gs_protocol.h"
 #include "gs_transport.h"
 
-#define CHECK(cond)                \
-    do {                           \
-        if (!(cond)) {             \
-            __builtin_trap();      \
-        }                          \
-    } while (0)
+#include "fuzz_frames.h"
+#include "fuzz_input.h"
 
 static gs_transport g_t; /* static: about 700 kB, too big for the stack */
-
-static int hexval(uint8_t c)
-{
-    if (c >= '0' && c <= '9') {
-        return c - '0';
-    }
-    if (c >= 'a' && c <= 'f') {
-        return c - 'a' + 10;
-    }
-    if (c >= 'A' && c <= 'F') {
-        return c - 'A' + 10;
-    }
-    return -1;
-}
 
 /* A token of 1..maxd hex digits (every byte a digit). */
 static int hex_token(const uint8_t *s, size_t n, size_t maxd, uint32_t *v)
@@ -141,11 +123,6 @@ static int decode_send(const uint8_t *m, size_t n, gs_frame *f)
         f->data[i] = (uint8_t)b;
     }
     return 1;
-}
-
-static int same_frame(const gs_frame *a, const gs_frame *b)
-{
-    return a->id == b->id && a->len == b->len && a->flags == b->flags && memcmp(a->data, b->data, a->len) == 0;
 }
 
 static void check_frame(const gs_frame *f)
@@ -235,34 +212,6 @@ static int printable(const uint8_t *m, size_t n)
     return 1;
 }
 
-/* The frame a message's first bytes spell (id, flags, len, data), valid or not: the formatter
- * gives a valid one its whole line and an invalid one nothing. */
-static int frame_from_bytes(const uint8_t *m, size_t n, gs_frame *f)
-{
-    size_t k;
-    memset(f, 0, sizeof *f);
-    if (n < 6) {
-        return 0;
-    }
-    f->id = (uint32_t)m[0] | (uint32_t)m[1] << 8 | (uint32_t)m[2] << 16 | (uint32_t)m[3] << 24;
-    f->flags = (uint8_t)(m[4] & (GS_FRAME_EXTENDED | GS_FRAME_FD));
-    f->len = m[5];
-    k = n - 6 < sizeof f->data ? n - 6 : sizeof f->data;
-    memcpy(f->data, m + 6, k);
-    return 1;
-}
-
-static int frame_valid(const gs_frame *f)
-{
-    static const unsigned fd_steps[] = {12, 16, 20, 24, 32, 48, 64};
-    size_t i;
-    int len_ok = f->len <= 8u;
-    for (i = 0; i < sizeof fd_steps / sizeof fd_steps[0]; i++) {
-        len_ok = len_ok || ((f->flags & GS_FRAME_FD) != 0u && f->len == fd_steps[i]);
-    }
-    return len_ok && f->id <= ((f->flags & GS_FRAME_EXTENDED) != 0u ? 0x1FFFFFFFu : 0x7FFu);
-}
-
 static void check_format_any(const uint8_t *m, size_t n)
 {
     gs_frame f;
@@ -275,11 +224,6 @@ static void check_format_any(const uint8_t *m, size_t n)
     } else {
         CHECK(gs_socketcand_format(&f, line, sizeof line) == 0 && line[0] == '\0');
     }
-}
-
-static int reply_is(const gs_proto_reply *r, const char *text)
-{
-    return r->len == strlen(text) && memcmp(r->text, text, r->len) == 0;
 }
 
 /* The first token of a `< ... >` message, as a C string (empty when none). */
