@@ -157,15 +157,8 @@ static void feed(run *r, const uint8_t *p, size_t n)
 
 static void check_frame(const gs_frame *f, int slcan)
 {
-    static const unsigned fd_steps[] = {12, 16, 20, 24, 32, 48, 64};
-    int len_ok = f->len <= 8u;
-    size_t i;
-    for (i = 0; i < sizeof fd_steps / sizeof fd_steps[0]; i++) {
-        len_ok = len_ok || ((f->flags & GS_FRAME_FD) != 0u && f->len == fd_steps[i]);
-    }
-    CHECK(len_ok);
+    CHECK(frame_valid(f));
     CHECK((f->flags & ~(GS_FRAME_EXTENDED | GS_FRAME_FD)) == 0u);
-    CHECK(f->id <= ((f->flags & GS_FRAME_EXTENDED) != 0u ? 0x1FFFFFFFu : 0x7FFu));
     if (!slcan) {
         CHECK(((f->flags & GS_FRAME_FD) != 0u) == (f->len > 8u));
     }

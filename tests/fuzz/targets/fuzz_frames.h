@@ -10,6 +10,9 @@
 
 #include "gs_frame.h"
 #include "gs_protocol.h"
+#include "gs_transport.h"
+
+#include "fuzz_input.h" /* CHECK */
 
 static inline int hexval(uint8_t c)
 {
@@ -61,6 +64,23 @@ static inline int frame_valid(const gs_frame *f)
 static inline int reply_is(const gs_proto_reply *r, const char *text)
 {
     return r->len == strlen(text) && memcmp(r->text, text, r->len) == 0;
+}
+
+/* The frame a message's first bytes spell, through a protocol's formatter: a valid one goes to
+ * the protocol's own round-trip check, an invalid one must give no line at all. */
+static inline void check_format_any(const uint8_t *m, size_t n, size_t (*format)(const gs_frame *, char *, size_t),
+                                    void (*check_valid)(const gs_frame *))
+{
+    gs_frame f;
+    char line[GS_TR_IN_BUF];
+    if (!frame_from_bytes(m, n, &f)) {
+        return;
+    }
+    if (frame_valid(&f)) {
+        check_valid(&f);
+    } else {
+        CHECK(format(&f, line, sizeof line) == 0 && line[0] == '\0');
+    }
 }
 
 #endif /* FUZZ_FRAMES_H */

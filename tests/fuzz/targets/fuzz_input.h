@@ -50,4 +50,16 @@ static inline uint32_t next32(reader *r)
     return v;
 }
 
+/* Bits start..start+len-1 of a frame's data, little-endian (Intel) as the DBC numbers them. */
+static inline uint32_t frame_bits(const uint8_t *d, unsigned start, unsigned len)
+{
+    uint32_t v = 0u;
+    unsigned i;
+    for (i = 0; i < len; i++) {
+        const unsigned b = start + i;
+        v |= (uint32_t)((d[b / 8u] >> (b % 8u)) & 1u) << i;
+    }
+    return v;
+}
+
 #endif /* FUZZ_INPUT_H */

@@ -69,17 +69,6 @@ static void put_bits(uint8_t *d, unsigned start, unsigned len, uint32_t v)
     }
 }
 
-static uint32_t get_bits(const uint8_t *d, unsigned start, unsigned len)
-{
-    uint32_t v = 0u;
-    unsigned i;
-    for (i = 0; i < len; i++) {
-        const unsigned b = start + i;
-        v |= (uint32_t)((d[b / 8u] >> (b % 8u)) & 1u) << i;
-    }
-    return v;
-}
-
 typedef struct {
     gs_core c;
     uint32_t now;
@@ -143,7 +132,7 @@ static void walk_frames(harness *h, reader *r)
 
 static float torque_of(const gs_frame *f)
 {
-    return (float)(int16_t)(uint16_t)get_bits(f->data, 0, 16) * 0.01f;
+    return (float)(int16_t)(uint16_t)frame_bits(f->data, 0, 16) * 0.01f;
 }
 
 static void check_tick(harness *h, const gs_frame *out, size_t n, size_t queued, uint32_t latched_before)
@@ -173,21 +162,21 @@ static void check_tick(harness *h, const gs_frame *out, size_t n, size_t queued,
             const float want = left ? c->out.tau_l : c->out.tau_r;
             CHECK(tau >= 0.0f && tau <= k_myo + 0.005f);
             CHECK(tau - want <= 0.0051f && want - tau <= 0.0051f); /* the DBC's 0.01 Nm, rounded */
-            CHECK(get_bits(f->data, 16, 8) == (c->tick - 1u) % 256u);
+            CHECK(frame_bits(f->data, 16, 8) == (c->tick - 1u) % 256u);
             if (c->latched != 0u || gs_spec_step_fault(&c->state)) {
                 CHECK(tau == 0.0f); /* fuzz-reach: zero_while_faulted */
             }
             cmd_l += left ? 1u : 0u;
             cmd_r += left ? 0u : 1u;
         } else if (f->id == CARRY_ASSIST_DBC_PARAM_ACK_FRAME_ID) {
-            const int8_t result = (int8_t)(uint8_t)get_bits(f->data, 16, 8);
+            const int8_t result = (int8_t)(uint8_t)frame_bits(f->data, 16, 8);
             CHECK(result == 0 || result == -1 || result == -2 || result == -3);
             CHECK(i == acks); /* the acks come first */
             acks++;
         } else if (f->id == CARRY_ASSIST_DBC_STATUS_FRAME_ID) {
-            CHECK(get_bits(f->data, 0, 8) == c->state.gait);
-            CHECK(get_bits(f->data, 8, 8) == (c->status.fault_bits & 0xFFu));
-            CHECK(get_bits(f->data, 32, 32) == GS_SPEC_HASH32);
+            CHECK(frame_bits(f->data, 0, 8) == c->state.gait);
+            CHECK(frame_bits(f->data, 8, 8) == (c->status.fault_bits & 0xFFu));
+            CHECK(frame_bits(f->data, 32, 32) == GS_SPEC_HASH32);
             status++;
         }
     }
@@ -323,7 +312,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
             CHECK(torque_of(&out[i]) == 0.0f);
         }
         if (out[i].id == CARRY_ASSIST_DBC_STATUS_FRAME_ID) {
-            CHECK((get_bits(out[i].data, 8, 8) & GS_FAULT_SHUTDOWN) != 0u);
+            CHECK((frame_bits(out[i].data, 8, 8) & GS_FAULT_SHUTDOWN) != 0u);
         }
     }
     return 0;

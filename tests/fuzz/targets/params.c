@@ -194,17 +194,6 @@ static void walk_frames(harness *h, uint8_t b)
     sensor_frame(h, CARRY_ASSIST_DBC_ENABLE_FRAME_ID, 1, &en);
 }
 
-static uint32_t bits_of(const uint8_t *d, unsigned start, unsigned len)
-{
-    uint32_t v = 0u;
-    unsigned i;
-    for (i = 0; i < len; i++) {
-        const unsigned b = start + i;
-        v |= (uint32_t)((d[b / 8u] >> (b % 8u)) & 1u) << i;
-    }
-    return v;
-}
-
 static void tick(harness *h)
 {
     gs_frame out[GS_CORE_MAX_TX];
@@ -220,9 +209,9 @@ static void tick(harness *h)
     n = gs_core_tick(&h->c, h->now, out, GS_CORE_MAX_TX);
     values(&h->c.params, now_v);
     for (i = 0; i < n && out[i].id == CARRY_ASSIST_DBC_PARAM_ACK_FRAME_ID; i++) {
-        const uint16_t index = (uint16_t)bits_of(out[i].data, 0, 16);
-        const int8_t result = (int8_t)(uint8_t)bits_of(out[i].data, 16, 8);
-        const uint32_t vbits = bits_of(out[i].data, 24, 32);
+        const uint16_t index = (uint16_t)frame_bits(out[i].data, 0, 16);
+        const int8_t result = (int8_t)(uint8_t)frame_bits(out[i].data, 16, 8);
+        const uint32_t vbits = frame_bits(out[i].data, 24, 32);
         float acked;
         size_t later;
         bool last = true;

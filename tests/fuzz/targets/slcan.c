@@ -125,20 +125,6 @@ static void check_round_trip(const gs_frame *f)
     CHECK(r.len == 0 && open && same_frame(f, &g));
 }
 
-static void check_format_any(const uint8_t *m, size_t n)
-{
-    gs_frame f;
-    char line[GS_TR_IN_BUF];
-    if (!frame_from_bytes(m, n, &f)) {
-        return;
-    }
-    if (frame_valid(&f)) {
-        check_round_trip(&f);
-    } else {
-        CHECK(gs_slcan_format(&f, line, sizeof line) == 0 && line[0] == '\0');
-    }
-}
-
 static void one_line(const uint8_t *m, size_t n, bool *open)
 {
     static char with_cr[8192];
@@ -154,7 +140,7 @@ static void one_line(const uint8_t *m, size_t n, bool *open)
     int is_frame = decode_frame(m, n, &want);
     uint8_t k = n > 0 ? m[0] : 0;
 
-    check_format_any(m, n);
+    check_format_any(m, n, gs_slcan_format, check_round_trip);
     memset(&sentinel, 0x5A, sizeof sentinel);
     f = sentinel;
     res = gs_slcan_parse(open, (const char *)m, n, &f, &r);

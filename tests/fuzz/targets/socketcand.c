@@ -212,20 +212,6 @@ static int printable(const uint8_t *m, size_t n)
     return 1;
 }
 
-static void check_format_any(const uint8_t *m, size_t n)
-{
-    gs_frame f;
-    char line[GS_TR_IN_BUF];
-    if (!frame_from_bytes(m, n, &f)) {
-        return;
-    }
-    if (frame_valid(&f)) {
-        check_frame_line(&f);
-    } else {
-        CHECK(gs_socketcand_format(&f, line, sizeof line) == 0 && line[0] == '\0');
-    }
-}
-
 /* The first token of a `< ... >` message, as a C string (empty when none). */
 static void first_token(const uint8_t *m, size_t n, char *out, size_t cap)
 {
@@ -260,7 +246,7 @@ static void one_message(const uint8_t *m, size_t n, int *state)
     char tok0[16];
     int is_send = decode_send(m, n, &want);
 
-    check_format_any(m, n);
+    check_format_any(m, n, gs_socketcand_format, check_frame_line);
     memset(&sentinel, 0xA5, sizeof sentinel);
     f = sentinel;
     res = gs_socketcand_parse(state, "can0", (const char *)m, n, &f, &r);
