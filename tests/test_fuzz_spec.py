@@ -269,6 +269,8 @@ REGRESSIONS = {
     # a spec name that shadows a module, written in flow style: the message had no location
     "module_name_in_flow_style": _flow("sys"),
     "subnormal_rate": _edit("rate_hz: 100", "rate_hz: 1.0e-320"),  # OverflowError in the C backend
+    # the spec name names the generated files: 5000 characters failed to write them (ENAMETOOLONG)
+    "long_spec_name": _edit("name: small_base", "name: " + "b" * 5000),
 }
 
 

@@ -13,7 +13,7 @@ from ..units import DIMENSIONLESS, Unit, fmt
 from ..yamlsrc import Map, Node, Scalar, Seq
 from .context import Context, Poisoned, Scope
 from .expressions import expr
-from .nodes import IDENT, check_keys, doc, flag, number, scalar, text, unit_of, value_range, want_map
+from .nodes import IDENT, check_keys, check_length, doc, flag, number, scalar, text, unit_of, value_range, want_map
 
 
 def input_decl(ctx: Context, name: str, key: Scalar, node: Node, index: int) -> None:
@@ -65,6 +65,7 @@ def param_decl(ctx: Context, name: str, key: Scalar, node: Node, index: int) -> 
             member = text(item, "enum member", en.loc)
             if not IDENT.match(member):
                 raise SpecError(item.loc, f"enum member '{member}' must be lower_case letters, digits and '_'")
+            check_length(member, item.loc, "enum member")
             if member in members:
                 raise SpecError(item.loc, f"duplicate enum member '{member}'")
             members.append(member)

@@ -23,6 +23,7 @@ class Limits:
     array: int = 100  # elements of an array input (sum() of it adds them one by one)
     depth: int = 120  # depth of a checked expression, after sum() and detectors are expanded
     yaml_depth: int = 64  # nesting of YAML collections
+    name: int = 63  # characters of a name: C99's significant length, and the spec name names files
 
     def parse_limits(self) -> ParseLimits:
         return ParseLimits(nesting=self.nesting, ifs=self.ifs, prefix=self.prefix, terms=self.terms)

@@ -9,7 +9,7 @@ import re
 from ..errors import Loc, SpecError
 from ..units import DIMENSIONLESS, Unit, parse_unit
 from ..yamlsrc import Map, Node, Scalar, Seq
-from .limits import FLOAT32_MAX, finite_in
+from .limits import FLOAT32_MAX, LIMITS, finite_in
 
 IDENT = re.compile(r"^[a-z][a-z0-9_]*\Z")  # \Z: `$` would let a trailing newline through
 # Names that would collide with C, Python or the expression language.
@@ -101,11 +101,17 @@ def text(node: Node | None, what: str, loc: Loc) -> str:
 def ident(name: str, loc: Loc, what: str) -> str:
     if not IDENT.match(name):
         raise SpecError(loc, f"{what} '{name}' must be lower_case letters, digits and '_'")
+    check_length(name, loc, what)
     if name in RESERVED:
         raise SpecError(loc, f"{what} '{name}' is a reserved word")
     if "__" in name:
         raise SpecError(loc, f"{what} '{name}' must not contain '__' (reserved for generated names)")
     return name
+
+
+def check_length(name: str, loc: Loc, what: str) -> None:
+    if len(name) > LIMITS.name:
+        raise SpecError(loc, f"{what} '{name[:20]}...' has {len(name)} characters, more than {LIMITS.name}")
 
 
 def unit_of(m: Map, loc: Loc) -> Unit:
