@@ -288,6 +288,16 @@ class Invariant:
     loc: Loc
 
 
+@dataclass(frozen=True)
+class SourceGroup:
+    """Redundant detection sources (`safety.sources`): each alternative is a set of inputs
+    that can carry the same decision; the spec stays safe while one alternative is valid."""
+
+    name: str
+    alternatives: tuple[tuple[Input, ...], ...]
+    loc: Loc
+
+
 @dataclass
 class Spec:
     name: str
@@ -306,6 +316,9 @@ class Spec:
     doc: str = ""
     fault_bound_ms: float | None = None
     max_rate: dict[str, float] = field(default_factory=dict)  # output -> max |d/dt| per s
+    # output -> the configurations its max_rate holds in (a bool over enum and bool parameters)
+    max_rate_when: dict[str, Expr] = field(default_factory=dict)
+    sources: tuple[SourceGroup, ...] = ()
     name_loc: Loc | None = field(default=None, compare=False)  # where `name:` is written
 
     def __repr__(self) -> str:  # short: test tools print examples that hold a Spec

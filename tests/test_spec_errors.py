@@ -92,6 +92,18 @@ CASES = [
     ("age_suffix_name", edit("  x: {unit: N", "  x_age_ms: {unit: \"1\", range: [0, 1], fresh_ms: 5}\n  x: {unit: N"),
      "x_age_ms", "input name 'x_age_ms' ends in '_age_ms', which names the age of an input in traces and C"),
     ("if_branch_types", edit('s1: "x > th"', 's1: "if x > th then 1 else x > 0"'), "if x", "the two branches of 'if' differ in type (real and bool)"),
+    ("source_unknown_input", BASE + "safety:\n  sources:\n    g: [x, [v, q]]\n", "q]", "source group 'g' names unknown input 'q'"),
+    ("source_input_twice", BASE + "safety:\n  sources:\n    g: [x, [v, x]]\n", "v, |x", "input 'x' is twice in source group 'g' (first at column 9)"),
+    ("source_one_alternative", BASE + "safety:\n  sources:\n    g: [[x, v]]\n", "g: |[[", "source group 'g' has one alternative: a group needs at least two"),
+    ("source_empty_alternative", BASE + "safety:\n  sources:\n    g: [x, []]\n", "x, |[]", "an alternative of source group 'g' is an empty list: give an input or a list of inputs"),
+    ("rate_when_reads_signal", BASE + "safety:\n  max_rate:\n    y: {limit: 5, when: \"mode == two or s1\"}\n", "or |s1",
+     "a max_rate 'when' reads only enum and bool parameters (it selects the configurations the bound holds in), "
+     "not signal 's1' (write the parameter comparison itself)"),
+    ("rate_when_reads_real_param", BASE + "safety:\n  max_rate:\n    y: {limit: 5, when: \"th > 3\"}\n", "limit: 5, when: \"|th",
+     "a max_rate 'when' reads only enum and bool parameters (it selects the configurations the bound holds in), "
+     "not the real parameter 'th'"),
+    ("rate_entry_unknown_key", BASE + "safety:\n  max_rate:\n    y: {limit: 5, if: \"mode == two\"}\n", "if:",
+     "unknown key 'if' in max_rate of 'y' (expected one of: limit, when)"),
 ]
 
 

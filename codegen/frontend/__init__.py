@@ -1,7 +1,8 @@
 """Spec file -> typed IR: parse, validate, resolve names, check types, units and causality.
 
 The passes, one module each: `nodes` (values out of located YAML), `declarations` (inputs,
-parameters, overrides, signals), `machines`, `outputs` (with invariants and safety),
+parameters, overrides, signals), `machines`, `outputs` (with invariants), `safety` (bounds and
+source groups),
 `expressions` and `checking` (names, types, units of an expression), `lowering` (sugar into
 core IR forms, and the slots of stateful calls), `limits` (what the frontend accepts) and
 `driver` (the order of the passes). Every error names the file, line and column of the

@@ -19,7 +19,8 @@ from .context import Context
 from .declarations import apply_overrides, input_decl, param_decl, signal_decl
 from .machines import machines, step_order
 from .nodes import check_keys, doc, ident, number, text, want_map
-from .outputs import invariants, output_decl, safety
+from .outputs import invariants, output_decl
+from .safety import Safety, safety
 
 FORMAT = 1
 TOP_KEYS = {
@@ -79,14 +80,14 @@ def _build(ctx: Context, overrides: dict[str, str]) -> ir.Spec:
     if top.get("outputs") is None:
         ctx.errors.append(SpecError(top.loc, "missing 'outputs': a spec needs at least one output"))
     invs = invariants(ctx, top.get("invariants"))
-    bound_rates: list[tuple[float | None, dict[str, float]]] = []
-    ctx.attempt(None, lambda: bound_rates.append(safety(ctx, top.get("safety"), top.loc)))
+    safe: list[Safety] = []
+    ctx.attempt(None, lambda: safe.append(safety(ctx, top.get("safety"), top.loc)))
     ordered: list[ir.Machine] = []
     if not ctx.errors:
         ctx.attempt(None, lambda: ordered.extend(step_order(ctx)))
     if ctx.errors:
         raise SpecErrors(ctx.errors)
-    fault_bound, max_rate = bound_rates[0]
+    sf = safe[0]
 
     digest = hashlib.sha256(ctx.text.encode())
     for k in sorted(overrides):
@@ -106,8 +107,10 @@ def _build(ctx: Context, overrides: dict[str, str]) -> ir.Spec:
         prev_slots=ctx.prev_types,
         lowpass_slots=len(ctx.lp_slots),
         doc=doc(top),
-        fault_bound_ms=fault_bound,
-        max_rate=max_rate,
+        fault_bound_ms=sf.fault_bound_ms,
+        max_rate=sf.max_rate,
+        max_rate_when=sf.max_rate_when,
+        sources=tuple(sf.sources),
         name_loc=top.entries["name"][1].loc,
     )
 

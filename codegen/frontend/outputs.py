@@ -1,5 +1,4 @@
-"""Outputs (expression, unit, saturation range, safe value, ramp), invariants and the safety
-section."""
+"""Outputs (expression, unit, saturation range, safe value, ramp) and invariants."""
 
 from __future__ import annotations
 
@@ -93,22 +92,3 @@ def invariants(ctx: Context, node: Node | None) -> list[ir.Invariant]:
         ctx.attempt(None, one)
     return out
 
-
-def safety(ctx: Context, node: Node | None, loc: Loc) -> tuple[float | None, dict[str, float]]:
-    if node is None:
-        return None, {}
-    m = want_map(node, "safety", loc)
-    check_keys(m, {"fault_bound_ms", "max_rate"}, "safety")
-    bound = None
-    if (b := m.get("fault_bound_ms")) is not None:
-        bound = number(b, "fault_bound_ms", m.loc, ctx.real)
-    rates: dict[str, float] = {}
-    if (r := m.get("max_rate")) is not None:
-        rm = want_map(r, "max_rate", m.loc)
-        for name, (k, v) in rm.entries.items():
-            if name in ctx.poisoned:
-                continue
-            if name not in ctx.outputs:
-                raise SpecError(k.loc, f"max_rate names unknown output '{name}'")
-            rates[name] = number(v, "max_rate", rm.loc, ctx.real)
-    return bound, rates
