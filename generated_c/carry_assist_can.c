@@ -252,7 +252,7 @@ static void status_frame(const carry_assist_can_status *st, gs_frame *f)
 {
     struct carry_assist_dbc_status_t m;
     (void)carry_assist_dbc_status_init(&m);
-    m.gait_state = carry_assist_dbc_status_gait_state_encode(sat((double)st->gait_state, 0.0, 255.0));
+    m.gait_state = carry_assist_dbc_status_gait_state_encode(sat((double)st->gait_state, 0.0, 63.0));
     m.fault_bits = carry_assist_dbc_status_fault_bits_encode(sat((double)(st->fault_bits & 0xFFu), 0.0, 255.0));
     m.tick = carry_assist_dbc_status_tick_encode(sat((double)(st->tick & 0xFFFFu), 0.0, 65535.0));
     m.spec_hash = carry_assist_dbc_status_spec_hash_encode(sat((double)CARRY_ASSIST_CAN_SPEC_HASH32, 0.0, 4294967295.0));
@@ -268,6 +268,12 @@ static void heartbeat_frame(const carry_assist_can_status *st, uint8_t state, gs
     m.tick = carry_assist_dbc_heartbeat_tick_encode(sat((double)st->tick, 0.0, 4294967295.0));
     frame_start(f, CARRY_ASSIST_DBC_HEARTBEAT_FRAME_ID, CARRY_ASSIST_DBC_HEARTBEAT_LENGTH);
     (void)carry_assist_dbc_heartbeat_pack(f->data, &m, sizeof f->data);
+}
+
+void carry_assist_can_status_outputs(const carry_assist_outputs *out, carry_assist_can_status *st)
+{
+    (void)out;
+    (void)st;
 }
 
 size_t carry_assist_can_tx(const carry_assist_outputs *out, const carry_assist_can_status *st, gs_frame *frames, size_t cap)

@@ -14,7 +14,9 @@
  * Send: carry_assist_can_tx() returns the tick's frames: each drive's command every tick, then status and
  * heartbeat when due (tick % their cycle in ticks == 0). Every value is saturated to its DBC
  * signal range before encoding (a NaN torque sends 0). carry_assist_can_tx_safe() returns zero-torque
- * commands, the status and a 'stopped' heartbeat regardless of the tick.
+ * commands, the status and a 'stopped' heartbeat regardless of the tick. The status carries
+ * the outputs the binding reports (`status.outputs`) as carry_assist_can_status_outputs() copied them
+ * from the step's outputs.
  *
  * No allocation, no globals: every function touches only its arguments. Not thread-safe on a
  * shared rx: receive and read inputs from one thread, or lock around both.
@@ -108,6 +110,10 @@ int carry_assist_can_rx_frame(carry_assist_can_rx *rx, const gs_frame *f, uint32
 
 /* The step's inputs at `now_us`: latest values and their ages. */
 void carry_assist_can_inputs(const carry_assist_can_rx *rx, uint32_t now_us, carry_assist_inputs *in);
+
+/* The outputs the status reports, copied from the step's outputs (saturated to their spec
+ * ranges, before a fault replaces them by the safe values: the status says what the step decided). */
+void carry_assist_can_status_outputs(const carry_assist_outputs *out, carry_assist_can_status *st);
 
 /* The frames of one tick (at most CARRY_ASSIST_CAN_MAX_TX_FRAMES; fewer when `cap` is smaller). */
 size_t carry_assist_can_tx(const carry_assist_outputs *out, const carry_assist_can_status *st, gs_frame *frames, size_t cap);

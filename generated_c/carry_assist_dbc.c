@@ -1869,7 +1869,9 @@ int carry_assist_dbc_status_pack(
 
     memset(&dst_p[0], 0, 8);
 
-    dst_p[0] |= pack_left_shift_u8(src_p->gait_state, 0u, 0xffu);
+    dst_p[0] |= pack_left_shift_u8(src_p->gait_state, 0u, 0x3fu);
+    dst_p[0] |= pack_left_shift_u8(src_p->source_l, 6u, 0x40u);
+    dst_p[0] |= pack_left_shift_u8(src_p->source_r, 7u, 0x80u);
     dst_p[1] |= pack_left_shift_u8(src_p->fault_bits, 0u, 0xffu);
     dst_p[2] |= pack_left_shift_u16(src_p->tick, 0u, 0xffu);
     dst_p[3] |= pack_right_shift_u16(src_p->tick, 8u, 0xffu);
@@ -1890,7 +1892,9 @@ int carry_assist_dbc_status_unpack(
         return (-EINVAL);
     }
 
-    dst_p->gait_state = unpack_right_shift_u8(src_p[0], 0u, 0xffu);
+    dst_p->gait_state = unpack_right_shift_u8(src_p[0], 0u, 0x3fu);
+    dst_p->source_l = unpack_right_shift_u8(src_p[0], 6u, 0x40u);
+    dst_p->source_r = unpack_right_shift_u8(src_p[0], 7u, 0x80u);
     dst_p->fault_bits = unpack_right_shift_u8(src_p[1], 0u, 0xffu);
     dst_p->tick = unpack_right_shift_u16(src_p[2], 0u, 0xffu);
     dst_p->tick |= unpack_left_shift_u16(src_p[3], 8u, 0xffu);
@@ -1923,14 +1927,52 @@ double carry_assist_dbc_status_gait_state_decode(uint8_t value)
 
 bool carry_assist_dbc_status_gait_state_is_in_range(uint8_t value)
 {
-    (void)value;
-
-    return (true);
+    return (value <= 63u);
 }
 
 bool carry_assist_dbc_status_gait_state_is_in_phys_range(double value)
 {
-    return ((value >= 0.0) && (value <= 255.0));
+    return ((value >= 0.0) && (value <= 63.0));
+}
+
+uint8_t carry_assist_dbc_status_source_l_encode(double value)
+{
+    return (uint8_t)(cantools_unsigned_from_double(round(value)));
+}
+
+double carry_assist_dbc_status_source_l_decode(uint8_t value)
+{
+    return ((double)value);
+}
+
+bool carry_assist_dbc_status_source_l_is_in_range(uint8_t value)
+{
+    return (value <= 1u);
+}
+
+bool carry_assist_dbc_status_source_l_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 1.0));
+}
+
+uint8_t carry_assist_dbc_status_source_r_encode(double value)
+{
+    return (uint8_t)(cantools_unsigned_from_double(round(value)));
+}
+
+double carry_assist_dbc_status_source_r_decode(uint8_t value)
+{
+    return ((double)value);
+}
+
+bool carry_assist_dbc_status_source_r_is_in_range(uint8_t value)
+{
+    return (value <= 1u);
+}
+
+bool carry_assist_dbc_status_source_r_is_in_phys_range(double value)
+{
+    return ((value >= 0.0) && (value <= 1.0));
 }
 
 uint8_t carry_assist_dbc_status_fault_bits_encode(double value)

@@ -123,6 +123,12 @@ extern "C" {
 #define CARRY_ASSIST_DBC_STATUS_GAIT_STATE_SINGLE_STANCE_R_CHOICE (3u)
 #define CARRY_ASSIST_DBC_STATUS_GAIT_STATE_FAULT_CHOICE (4u)
 
+#define CARRY_ASSIST_DBC_STATUS_SOURCE_L_INSOLE_CHOICE (0u)
+#define CARRY_ASSIST_DBC_STATUS_SOURCE_L_HIPS_CHOICE (1u)
+
+#define CARRY_ASSIST_DBC_STATUS_SOURCE_R_INSOLE_CHOICE (0u)
+#define CARRY_ASSIST_DBC_STATUS_SOURCE_R_HIPS_CHOICE (1u)
+
 #define CARRY_ASSIST_DBC_PARAM_ACK_RESULT_LOCKED_CHOICE (-3)
 #define CARRY_ASSIST_DBC_PARAM_ACK_RESULT_REFUSED_CHOICE (-2)
 #define CARRY_ASSIST_DBC_PARAM_ACK_RESULT_UNKNOWN_CHOICE (-1)
@@ -201,6 +207,8 @@ extern "C" {
 #define CARRY_ASSIST_DBC_EMG_ENVELOPE_NAME "Envelope"
 #define CARRY_ASSIST_DBC_ENABLE_ENABLE_NAME "Enable"
 #define CARRY_ASSIST_DBC_STATUS_GAIT_STATE_NAME "GaitState"
+#define CARRY_ASSIST_DBC_STATUS_SOURCE_L_NAME "SourceL"
+#define CARRY_ASSIST_DBC_STATUS_SOURCE_R_NAME "SourceR"
 #define CARRY_ASSIST_DBC_STATUS_FAULT_BITS_NAME "FaultBits"
 #define CARRY_ASSIST_DBC_STATUS_TICK_NAME "Tick"
 #define CARRY_ASSIST_DBC_STATUS_SPEC_HASH_NAME "SpecHash"
@@ -673,7 +681,7 @@ struct carry_assist_dbc_enable_t {
 /**
  * Signals in message Status.
  *
- * Controller status, every tick: gait state (the gait machine's state index), fault bits, the tick counter modulo 65536, and the first 32 bits of the spec's sha256 so a host can tell which spec runs.
+ * Controller status, every tick: gait state (the gait machine's state index), the phase source of each leg (bits 6 and 7), fault bits, the tick counter modulo 65536, and the first 32 bits of the spec's sha256 so a host can tell which spec runs.
  *
  * All signal values are as on the CAN bus.
  */
@@ -681,11 +689,29 @@ struct carry_assist_dbc_status_t {
     /**
      * 0 disabled, 1 double stance, 2 single stance left, 3 single stance right, 4 fault (the default spec's gait machine).
      *
-     * Range: 0..255 (0..255 -)
+     * Range: 0..63 (0..63 -)
      * Scale: 1
      * Offset: 0
      */
     uint8_t gait_state;
+
+    /**
+     * Phase source of the left leg: 0 its insole, 1 the hip encoders (the default spec's output source_l, in framework auto).
+     *
+     * Range: 0..1 (0..1 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t source_l;
+
+    /**
+     * Phase source of the right leg: 0 its insole, 1 the hip encoders (output source_r).
+     *
+     * Range: 0..1 (0..1 -)
+     * Scale: 1
+     * Offset: 0
+     */
+    uint8_t source_r;
 
     /**
      * bit 0 step fault (gait in fault), 1 tick overrun, 2 transport lost, 3 bad frame, 4 parameter refused, 5 shutdown.
@@ -3269,6 +3295,86 @@ bool carry_assist_dbc_status_gait_state_is_in_range(uint8_t value);
  * @return true if in range, false otherwise.
  */
 bool carry_assist_dbc_status_gait_state_is_in_phys_range(double value);
+
+/**
+ * Encode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to encode.
+ *
+ * @return Encoded signal.
+ */
+uint8_t carry_assist_dbc_status_source_l_encode(double value);
+
+/**
+ * Decode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to decode.
+ *
+ * @return Decoded signal.
+ */
+double carry_assist_dbc_status_source_l_decode(uint8_t value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool carry_assist_dbc_status_source_l_is_in_range(uint8_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool carry_assist_dbc_status_source_l_is_in_phys_range(double value);
+
+/**
+ * Encode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to encode.
+ *
+ * @return Encoded signal.
+ */
+uint8_t carry_assist_dbc_status_source_r_encode(double value);
+
+/**
+ * Decode given signal by applying scaling and offset.
+ *
+ * @param[in] value Signal to decode.
+ *
+ * @return Decoded signal.
+ */
+double carry_assist_dbc_status_source_r_decode(uint8_t value);
+
+/**
+ * Check that given signal is in allowed range.
+ *
+ * @param[in] value Signal to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool carry_assist_dbc_status_source_r_is_in_range(uint8_t value);
+
+/**
+ * Check that given physical value is in allowed range before encoding.
+ *
+ * Use this BEFORE calling _encode() to avoid silent integer overflow:
+ *   encode(-1.0) on a [0,100] signal wraps to 255 and passes is_in_range().
+ *   is_in_phys_range(-1.0) correctly returns false.
+ *
+ * @param[in] value Physical signal value to check.
+ *
+ * @return true if in range, false otherwise.
+ */
+bool carry_assist_dbc_status_source_r_is_in_phys_range(double value);
 
 /**
  * Encode given signal by applying scaling and offset.

@@ -40,16 +40,18 @@ def _cdef(b: CanBinding) -> str:
         ty = "bool" if i.kind == ir.Ty.BOOL else real
         fields.append(f"{ty} {i.name}{f'[{i.size}]' if i.size else ''}; uint32_t {i.name}_age_ms;")
     outs = " ".join(f"{real} {o.name};" for o in s.outputs)
+    reported = " ".join(f"{real} out_{name};" for name in b.status.outputs)  # the status's outputs
     return f"""
 typedef struct {{ uint32_t id; uint8_t len; uint8_t flags; uint8_t data[64]; }} gs_frame;
 typedef struct {{ uint32_t id; uint16_t param_index; double param_value; }} {p}_event;
-typedef struct {{ uint8_t gait_state; uint32_t fault_bits; uint32_t tick; }} {p}_status;
+typedef struct {{ uint8_t gait_state; uint32_t fault_bits; uint32_t tick; {reported} }} {p}_status;
 typedef struct {{ uint32_t n_unknown; uint32_t n_bad; uint32_t n_own; ...; }} {p}_rx;
 typedef struct {{ {' '.join(fields)} ...; }} {n}_inputs;
 typedef struct {{ {outs} ...; }} {n}_outputs;
 void {p}_rx_init({p}_rx *rx);
 int {p}_rx_frame({p}_rx *rx, const gs_frame *f, uint32_t now_us, {p}_event *ev);
 void {p}_inputs(const {p}_rx *rx, uint32_t now_us, {n}_inputs *in);
+void {p}_status_outputs(const {n}_outputs *out, {p}_status *st);
 size_t {p}_tx(const {n}_outputs *out, const {p}_status *st, gs_frame *frames, size_t cap);
 size_t {p}_tx_safe(const {p}_status *st, gs_frame *frames, size_t cap);
 int {p}_param_ack(uint16_t index, int result, double value, gs_frame *f);
@@ -108,22 +110,27 @@ class Glue:
     def frames(self, arr: Any, n: int) -> list[tuple[int, bytes]]:
         return [(int(arr[k].id), bytes(self.ffi.buffer(arr[k].data, arr[k].len))) for k in range(n)]
 
-    def status(self, gait: int, faults: int, tick: int) -> Any:
-        st = self.ffi.new(f"{self.p}_status *")
-        st.gait_state, st.fault_bits, st.tick = gait, faults, tick
-        return st
-
-    def tx(self, outputs: dict[str, float], gait: int, faults: int, tick: int) -> list[tuple[int, bytes]]:
+    def outputs(self, outputs: dict[str, float]) -> Any:
         out = self.ffi.new(f"{self.b.spec.name}_outputs *")
         for k, v in outputs.items():
             setattr(out, k, v)
+        return out
+
+    def status(self, gait: int, faults: int, tick: int, reported: dict[str, float] | None = None) -> Any:
+        """The status struct; the outputs it reports copied by the glue from `reported`."""
+        st = self.ffi.new(f"{self.p}_status *")
+        st.gait_state, st.fault_bits, st.tick = gait, faults, tick
+        self.fn("status_outputs")(self.outputs(reported or {}), st)
+        return st
+
+    def tx(self, outputs: dict[str, float], gait: int, faults: int, tick: int) -> list[tuple[int, bytes]]:
         arr = self.ffi.new("gs_frame[8]")
-        n = self.fn("tx")(out, self.status(gait, faults, tick), arr, 8)
+        n = self.fn("tx")(self.outputs(outputs), self.status(gait, faults, tick, outputs), arr, 8)
         return self.frames(arr, n)
 
-    def tx_safe(self, gait: int, faults: int, tick: int) -> list[tuple[int, bytes]]:
+    def tx_safe(self, gait: int, faults: int, tick: int, reported: dict[str, float] | None = None) -> list[tuple[int, bytes]]:
         arr = self.ffi.new("gs_frame[8]")
-        return self.frames(arr, self.fn("tx_safe")(self.status(gait, faults, tick), arr, 8))
+        return self.frames(arr, self.fn("tx_safe")(self.status(gait, faults, tick, reported), arr, 8))
 
     def drive(self, which: str) -> list[tuple[int, bytes]]:
         arr = self.ffi.new("gs_frame[8]")

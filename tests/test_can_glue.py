@@ -42,11 +42,24 @@ def mixed_binding(tmp: Path) -> Path:
     return path
 
 
+def reporting_binding(tmp: Path) -> Path:
+    """The own-protocol binding with two outputs reported in the status (k_l, k_r on the 1-bit
+    SourceL, SourceR): the `status.outputs` construct on outputs any version of the spec has."""
+    text = (BINDINGS / "can_carry_assist.yaml").read_text()
+    text = text.replace("dbc: ../carry_assist.dbc", f"dbc: {ROOT / 'spec' / 'carry_assist.dbc'}")
+    lines = [ln for ln in text.splitlines() if not ln.startswith("status:")]
+    lines.insert(lines.index("drives:"), "status: {message: Status, machine: gait, gait_state: GaitState, fault_bits: FaultBits, "
+                                         "tick: Tick, spec_hash: SpecHash, outputs: {k_l: SourceL, k_r: SourceR}}")
+    path = tmp / "can_reporting.yaml"
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
 @pytest.fixture(scope="module")
 def glues(default_spec: Any, tmp_path_factory: pytest.TempPathFactory) -> dict[str, tuple[CanBinding, Any]]:
     root = tmp_path_factory.mktemp("glue")
     paths = {"own": BINDINGS / "can_carry_assist.yaml", "ak": BINDINGS / "can_carry_assist_ak.yaml",
-             "mixed": mixed_binding(root)}
+             "mixed": mixed_binding(root), "reporting": reporting_binding(root)}
     out = {}
     for name, path in paths.items():
         b = load_can_binding(default_spec, path)
@@ -161,6 +174,33 @@ def test_tx_equals_the_python_codec_and_saturates(tl: float, tr: float, gait: in
             sat = 0.0 if math.isnan(want) else min(max(want, lo), hi)
             assert lo <= got <= hi and abs(got - sat) <= (hi - lo) / 4095 / 2 + 1e-6
         assert g.tx_safe(gait, faults, tick) == g.b.encode_safe(CanStatus(gait, faults, tick))
+
+
+factor = st.floats(width=32, allow_nan=True, allow_infinity=True) | st.floats(-0.5, 1.5, width=32)
+
+
+@given(factor, factor, st.integers(0, 255), st.integers(0, U32), st.integers(0, U32))
+@example(0.0, 1.0, 1, 0, 0)
+@example(0.49, 0.5, 2, 1, 7)  # rounded as the cantools C encoders round (halves away from zero)
+@example(math.nan, -math.inf, 4, 1, U32)  # NaN sends 0, beyond the range saturates
+def test_status_outputs_equal_the_python_codec(kl: float, kr: float, gait: int, faults: int, tick: int) -> None:
+    """Outputs bound in `status.outputs` go out in the status as the Python codec codes them, in
+    tx and tx_safe; cantools decodes each saturated to its signal's range and rounded."""
+    g = glue("reporting")
+    assert g.b.status.outputs == {"k_l": "SourceL", "k_r": "SourceR"}
+    reported = {"k_l": kl, "k_r": kr, "tau_l": 3.0, "tau_r": 0.0}
+    st_py = CanStatus(gait, faults, tick, {"k_l": kl, "k_r": kr})
+    c = g.tx(reported, gait, faults, tick)
+    assert c == g.b.encode_outputs(reported, st_py)
+    safe = g.tx_safe(gait, faults, tick, reported)
+    assert safe == g.b.encode_safe(st_py)
+    status = g.b.decode_frame(*safe[2]).status
+    assert status is not None
+    for name, x in (("k_l", kl), ("k_r", kr)):
+        want = 0.0 if math.isnan(x) else min(max(x, 0.0), 1.0)
+        assert status.outputs[name] == math.floor(want + 0.5)
+    msg = g.b.status.message  # the bits where the DBC puts them, read by cantools from the frame
+    assert msg.decode(safe[2][1], decode_choices=False)["SourceL"] == status.outputs["k_l"]
 
 
 def test_ak_frames_match_the_hand_computed_layout() -> None:

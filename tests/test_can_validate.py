@@ -117,3 +117,34 @@ def test_1khz_spec_is_the_default_at_1khz() -> None:
     default = body(DEFAULT_SPEC.read_text())
     assert fast == [ln.replace("name: carry_assist", "name: carry_assist_1khz").replace("rate_hz: 100", "rate_hz: 1000")
                     for ln in default], "tests/specs/carry_assist_1khz.yaml: copy the default spec, then change name and rate"
+
+
+STATUS_LINE = "status: {message: Status, machine: gait, gait_state: GaitState, fault_bits: FaultBits, tick: Tick, spec_hash: SpecHash}"
+
+
+@pytest.mark.parametrize("outputs, dbc_edit, at, message", [
+    ("{tau_l: SourceL}", None, "SourceL}", "status output 'tau_l' is in Nm but Status.SourceL is in 1"),
+    ("{k_l: SourceL}", ('SG_ SourceL : 6|1@1+ (1,0) [0|1]', 'SG_ SourceL : 6|1@1+ (1,0) [0|0.5]'), "SourceL}",
+     "Status.SourceL holds [0, 0.5], which cannot hold output 'k_l''s range [0, 1]"),
+    ("{k_l: GaitState}", None, "GaitState}", "status output 'k_l': Status.GaitState already carries the status gait_state"),
+    ("{k_l: SourceL, k_r: SourceL}", None, "SourceL}", "signal Status.SourceL already carries status output k_l"),
+    ("[k_l, SourceL]", None, "[k_l", "status outputs must be a mapping"),
+])
+def test_status_output_defects_are_located(tmp_path: Path, capsys: pytest.CaptureFixture[str], outputs: str,
+                                           dbc_edit: tuple[str, str] | None, at: str, message: str) -> None:
+    """`status.outputs` maps spec outputs to signals of the status message: each a signal of its
+    own, in the output's unit, whose range holds the output's declared range."""
+    dbc = (ROOT / "spec" / "carry_assist.dbc").read_text()
+    if dbc_edit is not None:
+        assert dbc_edit[0] in dbc
+        dbc = dbc.replace(*dbc_edit)
+    (tmp_path / "d.dbc").write_text(dbc)
+    text = (ROOT / "spec" / "bindings" / "can_carry_assist.yaml").read_text().replace("../carry_assist.dbc", "d.dbc")
+    lines = [ln for ln in text.splitlines() if not ln.startswith("status:")]
+    lines.append(STATUS_LINE[:-1] + f", outputs: {outputs}}}")
+    (tmp_path / "b.yaml").write_text("\n".join(lines) + "\n")
+    assert main(["validate", str(DEFAULT_SPEC), "--can", str(tmp_path / "b.yaml")]) == 2
+    err = capsys.readouterr().err
+    col = lines[-1].rindex(at) + 1  # the last mention: the signal (or the mapping) at fault
+    assert err.count(": error: ") == 1 and err.startswith(f"{tmp_path / 'b.yaml'}:{len(lines)}:{col}: error: "), err
+    assert message in err

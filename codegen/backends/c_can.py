@@ -64,6 +64,12 @@ def _ticks(b: CanBinding, m: Any) -> int:
 # ------------------------------------------------------------------ header
 
 
+def _status_fields(n: _Names, b: CanBinding) -> str:
+    """The status struct's fields of the outputs it reports (none without `status.outputs`)."""
+    return "".join(f"\n    {n.real} out_{name}; /* output {name}, sent as {b.status.message.name}.{sig} */"
+                   for name, sig in b.status.outputs.items())
+
+
 def _rx_id_list(b: CanBinding) -> list[int]:
     """Every standard id the glue decodes as a frame for this controller, ascending."""
     ids = {int(b.sync_id), int(b.param_set.message.frame_id)} | {int(m.frame_id) for m in b.input_messages()}
@@ -95,7 +101,9 @@ def _header(b: CanBinding, cited_spec: str, cited_binding: str) -> str:
  * Send: {p}_tx() returns the tick's frames: each drive's command every tick, then status and
  * heartbeat when due (tick % their cycle in ticks == 0). Every value is saturated to its DBC
  * signal range before encoding (a NaN torque sends 0). {p}_tx_safe() returns zero-torque
- * commands, the status and a 'stopped' heartbeat regardless of the tick.
+ * commands, the status and a 'stopped' heartbeat regardless of the tick. The status carries
+ * the outputs the binding reports (`status.outputs`) as {p}_status_outputs() copied them
+ * from the step's outputs.
  *
  * No allocation, no globals: every function touches only its arguments. Not thread-safe on a
  * shared rx: receive and read inputs from one thread, or lock around both.
@@ -149,7 +157,7 @@ typedef struct {{
 typedef struct {{
     uint8_t gait_state;  /* state index of machine `{b.status_machine.name}` */
     uint32_t fault_bits; /* {P}_FAULT_* */
-    uint32_t tick;       /* tick counter */
+    uint32_t tick;       /* tick counter */{_status_fields(n, b)}
 }} {p}_status;
 
 /* Latest received values (physical, spec units) and their arrival times. */
@@ -180,6 +188,10 @@ int {p}_rx_frame({p}_rx *rx, const gs_frame *f, uint32_t now_us, {p}_event *ev);
 
 /* The step's inputs at `now_us`: latest values and their ages. */
 void {p}_inputs(const {p}_rx *rx, uint32_t now_us, {spec.name}_inputs *in);
+
+/* The outputs the status reports, copied from the step's outputs (saturated to their spec
+ * ranges, before a fault replaces them by the safe values: the status says what the step decided). */
+void {p}_status_outputs(const {spec.name}_outputs *out, {p}_status *st);
 
 /* The frames of one tick (at most {P}_MAX_TX_FRAMES; fewer when `cap` is smaller). */
 size_t {p}_tx(const {spec.name}_outputs *out, const {p}_status *st, gs_frame *frames, size_t cap);
@@ -412,6 +424,7 @@ int {p}_rx_frame({p}_rx *rx, const gs_frame *f, uint32_t now_us, {p}_event *ev)
           "    " + _sat_encode(n, st.message, s["fault_bits"], f"(double)(st->fault_bits & 0x{FAULT_MASK:X}u)"),
           "    " + _sat_encode(n, st.message, s["tick"], "(double)(st->tick & 0xFFFFu)"),
           "    " + _sat_encode(n, st.message, s["spec_hash"], f"(double){P}_SPEC_HASH32"),
+          *["    " + _sat_encode(n, st.message, sig, f"(double)st->out_{name}") for name, sig in st.outputs.items()],
           f"    frame_start(f, {n.macro(st.message, 'FRAME_ID')}, {n.macro(st.message, 'LENGTH')});",
           f"    (void){n.msg(st.message)}_pack(f->data, &m, sizeof f->data);", "}", ""]
     h = hb.signals
@@ -421,6 +434,10 @@ int {p}_rx_frame({p}_rx *rx, const gs_frame *f, uint32_t now_us, {p}_event *ev)
           "    " + _sat_encode(n, hb.message, h["tick"], "(double)st->tick"),
           f"    frame_start(f, {n.macro(hb.message, 'FRAME_ID')}, {n.macro(hb.message, 'LENGTH')});",
           f"    (void){n.msg(hb.message)}_pack(f->data, &m, sizeof f->data);", "}", ""]
+
+    L += [f"void {p}_status_outputs(const {spec.name}_outputs *out, {p}_status *st)", "{"]
+    L += [f"    st->out_{name} = out->{name};" for name in st.outputs] or ["    (void)out;", "    (void)st;"]
+    L += ["}", ""]
 
     # tx
     L += [f"size_t {p}_tx(const {spec.name}_outputs *out, const {p}_status *st, gs_frame *frames, size_t cap)", "{",

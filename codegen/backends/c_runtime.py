@@ -76,7 +76,7 @@ def _header(spec: ir.Spec, cols: list[LogColumn]) -> str:
         ("gs_can_status", f"{n}_can_status"),
     ]
     funcs = ["params_init", "init", "step"]
-    can_funcs = ["rx_init", "rx_frame", "inputs", "tx", "tx_safe", "param_ack", "drive_start", "drive_stop"]
+    can_funcs = ["rx_init", "rx_frame", "inputs", "status_outputs", "tx", "tx_safe", "param_ack", "drive_start", "drive_stop"]
     events = ["INPUT", "SYNC", "PARAM", "ENABLE", "UNKNOWN_ID", "BAD_LEN", "OWN"]
     faults = ["STEP_FAULT", "OVERRUN", "TRANSPORT", "BAD_FRAME", "PARAM_REFUSED", "SHUTDOWN"]
     lines = [

@@ -5,7 +5,8 @@ the DBC itself); independent problems are reported together. The checks: unknown
 signals, a signal whose range cannot hold the input's declared range, a unit that does not
 match (unless a conversion is declared), an input left unbound, two inputs on one signal, a
 cycle time that is not a whole number of ticks or longer than the input's freshness, AK
-messages that do not follow the drive's documented layout, and a bus load above 80 %.
+messages that do not follow the drive's documented layout, status outputs that are not the
+spec's or whose signal cannot hold their range, and a bus load above 80 %.
 """
 
 from __future__ import annotations
@@ -29,7 +30,7 @@ from .model import PROTOCOLS, DriveBind, InputBind, RoleMessage
 
 TOP_KEYS = {"can", "doc", "dbc", "bitrate", "sync", "inputs", "drives", "status", "heartbeat", "params"}
 ROLES = {
-    "status": ("message", ("gait_state", "fault_bits", "tick", "spec_hash"), ("machine",)),
+    "status": ("message", ("gait_state", "fault_bits", "tick", "spec_hash"), ("machine", "outputs")),
     "heartbeat": ("message", ("state", "tick"), ()),
 }
 PARAM_ROLES = ("index", "value", "result")
@@ -389,6 +390,50 @@ class _Loader:
             self.errors.append(SpecError(m.key_loc("gait_state"), f"status gait_state holds up to {hi:g}, machine '{name}' has {len(mach.states)} states"))
         return mach
 
+    def status_outputs(self, m: Map, st: RoleMessage) -> None:
+        """`status.outputs`: spec outputs reported in the status, each on a signal of the status
+        message whose range holds the output's declared range, in the output's unit."""
+        node = m.get("outputs")
+        if node is None:
+            return
+        outs = self.mapping(node, "status outputs", m.key_loc("outputs"))
+        by_name = {o.name: o for o in self.spec.outputs}
+        roles = {sig: role for role, sig in st.signals.items()}
+        for name, (k, v) in outs.entries.items():
+            try:
+                if name not in by_name:
+                    raise self.fail(k.loc, f"status outputs: '{name}' is not an output of spec {self.spec.name} "
+                                           f"(outputs: {', '.join(by_name)})")
+                out = by_name[name]
+                sig = self.signal(st.message, v, f"status output '{name}'")
+                if sig.name in roles:
+                    raise self.fail(v.loc, f"status output '{name}': {st.message.name}.{sig.name} already carries the "
+                                           f"status {roles[sig.name]}")
+                if sig.is_multiplexer or sig.multiplexer_ids:
+                    raise self.fail(v.loc, f"status output '{name}': {st.message.name}.{sig.name} is on a page of a "
+                                           "multiplexed message: report outputs on plain signals")
+                self.claim(st.message, sig, None, f"status output {name}", v.loc)
+                self.output_fits(out, st.message, sig, v.loc)
+                st.outputs[name] = sig.name
+            except _Abort:
+                continue
+
+    def output_fits(self, out: ir.Output, msg: Any, sig: Any, loc: Loc) -> None:
+        """A reported output's unit is its signal's, and the signal's [min, max] holds its range
+        (the controller saturates to that range, so every value the output takes is representable)."""
+        try:
+            unit = parse_unit(sig.unit or "")
+        except ValueError as exc:
+            assert self.dbc is not None
+            raise self.fail(self.dbc.signal_loc(msg.name, sig.name), f"bad unit '{sig.unit}' of {msg.name}.{sig.name}: {exc}") from None
+        if unit != out.unit:
+            raise self.fail(loc, f"status output '{out.name}' is in {fmt(out.unit)} but {msg.name}.{sig.name} is in {fmt(unit)}")
+        lo, hi = signal_range(sig)
+        eps = 1e-9 * max(1.0, abs(out.lo), abs(out.hi))
+        if lo > out.lo + eps or hi < out.hi - eps:
+            raise self.fail(loc, f"{msg.name}.{sig.name} holds [{lo:g}, {hi:g}], which cannot hold output "
+                                 f"'{out.name}''s range [{out.lo:g}, {out.hi:g}]")
+
     def check_messages(self, b: CanBinding) -> None:
         """The DBC's side of the bound set: classic frames, one message per id, and signals
         whose declared range is ordered and codable in their bits (so saturating to it is safe)."""
@@ -460,6 +505,8 @@ class _Loader:
                     drives.append(got_d)
         status = self.safe(lambda: self.roles("status", self.need(root, "status", "CAN binding"), *ROLES["status"][1:]), None)
         machine = self.safe(lambda: self.status_machine(status[1], status[0]), None) if status else None
+        if status:
+            self.safe(lambda: self.status_outputs(status[1], status[0]), None)
         heartbeat = self.safe(lambda: self.roles("heartbeat", self.need(root, "heartbeat", "CAN binding"), *ROLES["heartbeat"][1:]), None)
         params = self.safe(lambda: self.params(self.need(root, "params", "CAN binding")), None)
         if self.errors or sync is None or status is None or machine is None or heartbeat is None or params is None:

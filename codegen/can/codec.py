@@ -39,6 +39,9 @@ class CanStatus:
     gait_state: int = 0
     fault_bits: int = 0
     tick: int = 0
+    # the outputs the binding reports in the status (`status.outputs`), by name; one left out is
+    # sent as 0. Decoded: the physical values the frame carries.
+    outputs: dict[str, float] = field(default_factory=dict)
 
 
 @dataclass
@@ -201,6 +204,9 @@ class CanBinding(BindingModel):
         s = self.status.signals
         values = {s["gait_state"]: float(st.gait_state), s["fault_bits"]: float(st.fault_bits & FAULT_MASK),
                   s["tick"]: float(st.tick & 0xFFFF), s["spec_hash"]: float(self.spec_hash32)}
+        for name, sig in self.status.outputs.items():  # saturated to the signal's range; NaN sends 0, as the glue
+            x = float(st.outputs.get(name, 0.0))
+            values[sig] = 0.0 if math.isnan(x) else x
         return int(self.status.message.frame_id), self._encode(self.status.message, values, saturate_to_dbc=True)
 
     def _heartbeat(self, st: CanStatus, state: int) -> Frame:
@@ -327,8 +333,9 @@ class CanBinding(BindingModel):
                 return DecodedFrame(BAD_LEN, st.name)
             v = st.decode(data, decode_choices=False)
             s = self.status.signals
+            outs = {name: float(v[sig]) for name, sig in self.status.outputs.items()}
             return DecodedFrame(STATUS, st.name, signals={k: float(x) for k, x in v.items()},
-                                status=CanStatus(int(v[s["gait_state"]]), int(v[s["fault_bits"]]), int(v[s["tick"]])))
+                                status=CanStatus(int(v[s["gait_state"]]), int(v[s["fault_bits"]]), int(v[s["tick"]]), outs))
         hb = self.heartbeat.message
         if frame_id == hb.frame_id:
             if len(data) != hb.length:

@@ -58,10 +58,12 @@ class DriveBind:
 
 @dataclass
 class RoleMessage:
-    """A message whose signals play fixed roles (status: gait_state, fault_bits, ...)."""
+    """A message whose signals play fixed roles (status: gait_state, fault_bits, ...); the status
+    may also report spec outputs, each on a signal of its own (`outputs`)."""
 
     message: Any
     signals: dict[str, str]  # role -> signal name
+    outputs: dict[str, str] = field(default_factory=dict)  # spec output -> signal name, in binding order
 
 
 @dataclass

@@ -135,6 +135,8 @@ size_t gs_core_tick(gs_core *c, uint32_t now_us, gs_frame *frames, size_t cap)
     gs_can_inputs(&c->rx, now_us, &c->in);
     gs_step(&c->state, &c->params, &c->in, &c->out);
     gs_spec_clamp_outputs(&c->out);
+    /* the status reports what the step decided, also when the supervisor sends safe values */
+    gs_can_status_outputs(&c->out, &c->status);
     /* an operator who lets go of the enable re-arms the supervisor (before this tick's faults) */
     if (c->latched != 0u && gs_spec_enable_released(&c->in)) {
         c->latched = 0u;

@@ -25,7 +25,9 @@
  *    enable input fresh and true in the inputs the last step ran on) a parameter the spec does
  *    not mark `live` is refused with GS_ELOCKED without calling the setter;
  *  - the heartbeat and status go out every tick; on shutdown gs_core_safe gives the zero-torque
- *    commands, a status with the SHUTDOWN bit and the drives' stop frames.
+ *    commands, a status with the SHUTDOWN bit and the drives' stop frames. The outputs the
+ *    status reports (the binding's `status.outputs`) are the step's, saturated to their spec
+ *    ranges, taken before the supervisor replaces them by the safe values.
  *
  * No allocation, no globals: everything lives in the gs_core the caller owns. Not reentrant
  * for one gs_core; gs_core_rx and gs_core_tick must not run concurrently on it.

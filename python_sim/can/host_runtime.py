@@ -119,7 +119,7 @@ class HostRuntime:
     def run_tick(self, now_us: int) -> None:
         r = self.sup.step(self.table.snapshot(), self.table.ages_ms(now_us & 0xFFFFFFFF))
         frames = [self.binding.encode_param_ack(i, rc, v) for i, rc, v in r.acks]
-        frames += self.binding.encode_outputs(r.outputs, codec.CanStatus(*r.status))
+        frames += self.binding.encode_outputs(r.outputs, codec.CanStatus(*r.status, outputs=r.reported))
         self._send(frames)
         self.last = r
         self.result.ticks += 1
@@ -183,9 +183,10 @@ class HostRuntime:
 
     def safe_state(self) -> None:
         outputs, status = self.sup.shutdown()
-        self._send(self.binding.encode_safe(codec.CanStatus(*status)) + self.binding.drive_stop_frames())
+        st = codec.CanStatus(*status, outputs=self.sup.last_outputs)  # the last step's reported outputs
+        self._send(self.binding.encode_safe(st) + self.binding.drive_stop_frames())
         if self.opt.progress is not None and self.last is not None:
-            self.last = TickResult(outputs, self.last.states, status, [])  # the line ends on what went out last
+            self.last = TickResult(outputs, self.last.states, status, [], self.last.reported)  # the line ends on what went out last
             self._show_progress(force=True)
             self.opt.progress.write("\n")
 

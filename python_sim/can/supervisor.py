@@ -12,7 +12,8 @@ outputs are the safe values (zero torque), and after any fault (latched, or the 
 stay safe once it has ended until the enable is pressed again (a ramp the fault cut off never runs
 out as torque). The status carries the latched bits, STEP_FAULT when
 the status machine is in its `fault` state and PARAM_REFUSED when a request was refused since
-the last tick. On shutdown: safe outputs and the SHUTDOWN bit.
+the last tick; the outputs the status reports are the step's, saturated, before the safe values
+replace them. On shutdown: safe outputs and the SHUTDOWN bit.
 """
 
 from __future__ import annotations
@@ -78,6 +79,7 @@ class Checkpoint:
     last_states: dict[str, int]
     n: Counters
     stepper: Any
+    last_outputs: dict[str, float] = field(default_factory=dict)
 
 
 @dataclass
@@ -86,6 +88,9 @@ class TickResult:
     states: dict[str, int]
     status: tuple[int, int, int]  # (gait state, fault bits, tick)
     acks: list[tuple[int, int, float]]  # (index, result code, value in effect) per request
+    # the step's outputs saturated to their spec ranges, before a fault replaces them by the safe
+    # values: what the status reports (the binding's `status.outputs`)
+    reported: dict[str, float] = field(default_factory=dict)
 
 
 @dataclass
@@ -104,6 +109,7 @@ class Supervisor:
     queue: list[tuple[int, float]] = field(default_factory=list)
     n: Counters = field(default_factory=Counters)
     last_states: dict[str, int] = field(default_factory=dict)
+    last_outputs: dict[str, float] = field(default_factory=dict)  # the last TickResult.reported
 
     def raise_fault(self, bits: int) -> None:
         if bits & ~(self.pending | self.latched):
@@ -153,6 +159,7 @@ class Supervisor:
         raw, states = self.stepper.step(values, ages)
         self.enabled = self._enable_seen(values, ages, held=True)
         outputs = {o.name: _clamp(raw[o.name], o) for o in self.spec.outputs}
+        reported = dict(outputs)
         if self.latched and self._enable_seen(values, ages, held=False):
             self.latched = 0
         self.latched |= self.pending
@@ -178,19 +185,21 @@ class Supervisor:
         status = (states.get(self.status_machine, 0), bits, self.tick)
         self.tick += 1
         self.last_states = states
-        return TickResult(outputs, states, status, acks)
+        self.last_outputs = reported
+        return TickResult(outputs, states, status, acks, reported)
 
     def checkpoint(self) -> Checkpoint:
         """Everything a tick changes, to run it again (the replay does, when the runtime's port
         detected a fault the log cannot show)."""
         return Checkpoint(self.tick, self.latched, self.pending, self.seen, self.refused_since_tick, self.enabled,
                           self.rearm, tuple(self.queue), dict(self.last_states), replace(self.n),
-                          self.stepper.snapshot())
+                          self.stepper.snapshot(), dict(self.last_outputs))
 
     def restore(self, cp: Checkpoint) -> None:
         self.tick, self.latched, self.pending, self.seen = cp.tick, cp.latched, cp.pending, cp.seen
         self.refused_since_tick, self.enabled, self.rearm = cp.refused_since_tick, cp.enabled, cp.rearm
         self.queue, self.last_states, self.n = list(cp.queue), dict(cp.last_states), replace(cp.n)
+        self.last_outputs = dict(cp.last_outputs)
         self.stepper.restore(cp.stepper)
 
     def safe_outputs(self) -> dict[str, float]:

@@ -1,0 +1,21 @@
+# Bad CAN binding: the status reports an output the spec does not have.
+# expect: 19:34: 'tau_x' is not an output of spec carry_assist
+can: 1
+doc: Two insoles in pages, EMG, enable and two hip drives with the own command frame, at 100 Hz.
+dbc: ../../../spec/carry_assist.dbc
+bitrate: 1000000
+sync: Sync
+inputs:
+  fsr_l: {message: Insole_L, signals: [Fsr1, Fsr2, Fsr3, Fsr4, Fsr5, Fsr6, Fsr7, Fsr8]}
+  fsr_r: {message: Insole_R, signals: [Fsr1, Fsr2, Fsr3, Fsr4, Fsr5, Fsr6, Fsr7, Fsr8]}
+  hip_vel_l: {message: DriveState_L, signal: Velocity}
+  hip_vel_r: {message: DriveState_R, signal: Velocity}
+  emg: {message: Emg, signal: Envelope}
+  enable: {message: Enable, signal: Enable}
+drives:
+  left: {protocol: gaitspec, output: tau_l, command: DriveCmd_L, torque: Torque, counter: Counter, reply: DriveState_L, position: Position}
+  right: {protocol: gaitspec, output: tau_r, command: DriveCmd_R, torque: Torque, counter: Counter, reply: DriveState_R, position: Position}
+status: {message: Status, machine: gait, gait_state: GaitState, fault_bits: FaultBits, tick: Tick, spec_hash: SpecHash,
+         outputs: {k_l: SourceL, tau_x: SourceR}}
+heartbeat: {message: Heartbeat, state: State, tick: Tick}
+params: {set: ParamSet, ack: ParamAck, index: Index, value: Value, result: Result}
