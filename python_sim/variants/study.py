@@ -52,7 +52,9 @@ class Variant:
     k_single: float | None = None  # None: the spec's (or the caller's) value
 
     def params(self) -> dict[str, Any]:
-        p: dict[str, Any] = {"ramp": self.shape, "ramp_on_ms": self.on_ms, "ramp_off_ms": self.off_ms}
+        p: dict[str, Any] = {"ramp": self.shape}
+        if self.shape != "none":  # the instant switch has no duration: the spec's own stays (its range may exclude 0)
+            p.update(ramp_on_ms=self.on_ms, ramp_off_ms=self.off_ms)
         if self.k_single is not None:
             p["k_single"] = self.k_single
         return p
