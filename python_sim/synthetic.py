@@ -22,7 +22,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Literal
+from typing import Literal, get_args
 
 import numpy as np
 
@@ -102,19 +102,26 @@ class LoadChange:
     over_s: float = 0.5
 
 
+FaultKind = Literal["dropout", "nan", "spike", "stuck", "zero"]
+FAULT_KINDS: tuple[str, ...] = get_args(FaultKind)
+
+
 @dataclass(frozen=True)
 class SensorFault:
     """A fault of one input over [at_s, at_s + duration_s) (at least one tick).
 
     dropout: the last value is held and its age grows (the whole input goes stale);
     nan: the value reads NaN (one element of an array, or all of it);
-    spike: the value jumps to `value` (default: twice the top of the declared range).
+    spike: the value jumps to `value` (default: twice the top of the declared range);
+    stuck: a frozen sensor: the value (or the element) holds what it read at `at_s`, or
+    `value` when given, and stays fresh;
+    zero: a torn lead: the value (or the element) reads 0 and stays fresh.
     """
 
     at_s: float
     duration_s: float
     input: str
-    kind: Literal["dropout", "nan", "spike"]
+    kind: FaultKind
     element: int | None = None
     value: float | None = None
 
@@ -389,7 +396,7 @@ def to_trace(spec: ir.Spec, gait: SyntheticGait) -> Trace:
     by_name = {i.name: i for i in spec.inputs}
     for fault in gait.faults:
         if fault.input in by_name:
-            _apply_fault(fault, by_name[fault.input], gait.time_s, values, ages)
+            apply_fault(fault, by_name[fault.input], gait.time_s, values, ages)
     reference = {
         "contact_l": gait.contact_l.copy(),
         "contact_r": gait.contact_r.copy(),
@@ -399,8 +406,9 @@ def to_trace(spec: ir.Spec, gait: SyntheticGait) -> Trace:
     return Trace(gait.rate_hz, gait.time_s.copy(), values, ages, reference, "synthetic")
 
 
-def _apply_fault(f: SensorFault, inp: ir.Input, t: np.ndarray, values: dict[str, np.ndarray],
-                 ages: dict[str, np.ndarray]) -> None:
+def apply_fault(f: SensorFault, inp: ir.Input, t: np.ndarray, values: dict[str, np.ndarray],
+                ages: dict[str, np.ndarray]) -> None:
+    """Apply one fault in place to an input's per-tick `values` and `ages` (tick times `t`)."""
     k0 = int(np.searchsorted(t, f.at_s - 1e-9))
     k1 = max(k0 + 1, int(np.searchsorted(t, f.at_s + f.duration_s - 1e-9)))
     if k0 >= len(t):
@@ -417,6 +425,11 @@ def _apply_fault(f: SensorFault, inp: ir.Input, t: np.ndarray, values: dict[str,
         a[k0:k1] = np.rint((t[k0:k1] - t[k0 - 1]) * 1000.0).astype(np.uint32) + a[k0 - 1]
     elif f.kind == "nan":
         v[rows] = np.nan
+    elif f.kind == "stuck":
+        # A frozen sensor still answers on time: the age is untouched.
+        v[rows] = np.copy(v[(k0, *rows[1:])]) if f.value is None else f.value
+    elif f.kind == "zero":
+        v[rows] = 0.0
     else:
         hi = inp.hi if inp.hi is not None else 1e6
         value = f.value if f.value is not None else (2.0 * hi if hi > 0 else hi + 1000.0)
