@@ -108,12 +108,20 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     import json
 
     from gaitspec.sim.evaluation.evaluate import evaluate_result, format_evaluation
+    from gaitspec.sim.evaluation.fallback import fallback_report, parse_fault, set_values
     from gaitspec.sim.traces.tracefile import load_trace
 
     spec = spec_of(args)
     trace = load_trace(spec, args.trace, args.binding, max_gap_s=args.max_gap)
+    faults = [parse_fault(text, spec, trace, n) for n, text in enumerate(args.fault or [], start=1)]
     ev = evaluate_result(spec, trace, run_backend(spec, trace, None, args.backend))
-    print(json.dumps(ev, indent=2) if args.json else format_evaluation(ev))
+    text = format_evaluation(ev)
+    if faults:  # the sensor fallback, measured on the same trace (docs/evaluation.md)
+        rep = fallback_report(spec, trace, faults, set_values(spec, overrides_of(args)),
+                              runner=lambda s, t, p: run_backend(s, t, p, args.backend))
+        ev["fallback"] = rep.to_dict()
+        text += "\n\n" + rep.format()
+    print(json.dumps(ev, indent=2) if args.json else text)
     return EXIT_OK
 
 
@@ -182,6 +190,9 @@ def add_parsers(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> Non
     add_trace_options(e, "CSV trace with contact_l and contact_r")
     add_backend_option(e)
     e.add_argument("--json", action="store_true", help="print the evaluation as JSON (docs/evaluation.md)")
+    e.add_argument("--fault", action="append", metavar="INPUT:KIND@START[+DURATION][:ELEMENT]",
+                   help="inject a sensor fault (dropout, nan, spike, stuck, zero; seconds of trace time; repeatable) "
+                        "and report the sensor fallback: framework auto against foot_sensors")
     v = add_spec_command(sub, "compare-variants", "compare the transition-smoothing variants on a trace",
                          cmd_compare_variants)
     add_trace_options(v, "CSV trace (a reference contact makes the per-stride metrics)")
