@@ -6,7 +6,7 @@ so that generated code and diagnostics can cite the spec line.
 
 Expressions are fully resolved: names are bound to inputs, parameters, signals, states or
 outputs, array sums are unrolled left to right, sugar such as `crosses_up` or `peak` is
-expanded into `prev`, and each stateful call (`prev`, `lowpass`) owns a numbered slot.
+expanded into `prev`, and each stateful call (`prev`, `lowpass`, `held`) owns a numbered slot.
 """
 
 from __future__ import annotations
@@ -195,6 +195,18 @@ class LowPass(Expr):
     alpha: Alpha
 
 
+@dataclass(frozen=True)
+class Held(Expr):
+    """Whether the condition `arg` has been true for longer than `duration`: a counter c of the
+    consecutive ticks on which it is true, ending with this one (0 after a false tick, saturating
+    at 2^32 - 1), and the value `c > ticks(duration)`. The slot stands for (arg, duration key), so
+    the duration's location takes no part in equality."""
+
+    slot: int
+    arg: Expr
+    duration: Duration = field(compare=False)
+
+
 # ---------------------------------------------------------------- structure
 
 
@@ -313,6 +325,7 @@ class Spec:
     invariants: list[Invariant]
     prev_slots: list[Ty]  # type of each prev() slot
     lowpass_slots: int
+    held_slots: int = 0  # counters of held() slots
     doc: str = ""
     fault_bound_ms: float | None = None
     max_rate: dict[str, float] = field(default_factory=dict)  # output -> max |d/dt| per s
@@ -342,6 +355,9 @@ class Spec:
             if o.ramp:
                 seen.setdefault(o.ramp.on.key, o.ramp.on)
                 seen.setdefault(o.ramp.off.key, o.ramp.off)
+        for e in walk_all(self):
+            if isinstance(e, Held):
+                seen.setdefault(e.duration.key, e.duration)
         return list(seen.values())
 
     def alphas(self) -> list[Alpha]:
@@ -356,7 +372,7 @@ class Spec:
 
 
 def children(e: Expr) -> tuple[Expr, ...]:
-    if isinstance(e, (Unary, Prev, LowPass)):
+    if isinstance(e, (Unary, Prev, LowPass, Held)):
         return (e.arg,)
     if isinstance(e, Binary):
         return (e.left, e.right)

@@ -71,8 +71,22 @@ def const_name(value: float) -> str:
     return "C_" + text
 
 
+STATEFUL_NODES = (ir.Prev, ir.LowPass, ir.Held)
+
+
+def slot_kind(node: ir.Expr) -> str:
+    """'prev', 'lp' or 'held': which numbering a stateful node's slot belongs to."""
+    if isinstance(node, ir.Prev):
+        return "prev"
+    if isinstance(node, ir.LowPass):
+        return "lp"
+    assert isinstance(node, ir.Held)
+    return "held"
+
+
 def signal_stateful(spec: ir.Spec) -> dict[str, list[ir.Expr]]:
-    """For each signal, the prev() and lowpass() nodes whose slots are first computed just before it.
+    """For each signal, the prev(), lowpass() and held() nodes whose slots are first computed just
+    before it.
 
     Each slot is computed once per tick, at its first use in signal order, even when that use
     sits in an untaken branch of an `if`: stateful calls advance every tick.
@@ -81,8 +95,8 @@ def signal_stateful(spec: ir.Spec) -> dict[str, list[ir.Expr]]:
     seen: set[tuple[str, int]] = set()
     for sig in spec.signals:
         for node in ir.walk(sig.expr):
-            if isinstance(node, (ir.Prev, ir.LowPass)):
-                key = ("prev" if isinstance(node, ir.Prev) else "lp", node.slot)
+            if isinstance(node, STATEFUL_NODES):
+                key = (slot_kind(node), node.slot)
                 if key not in seen:
                     seen.add(key)
                     plan[sig.name].append(node)
@@ -90,7 +104,7 @@ def signal_stateful(spec: ir.Spec) -> dict[str, list[ir.Expr]]:
 
 
 def stateful_nodes(spec: ir.Spec) -> list[ir.Expr]:
-    """prev() and lowpass() nodes in the order their slots are first computed in a tick."""
+    """prev(), lowpass() and held() nodes in the order their slots are first computed in a tick."""
     return [node for nodes in signal_stateful(spec).values() for node in nodes]
 
 
@@ -131,8 +145,22 @@ def slot_names(spec: ir.Spec) -> tuple[list[str], list[str]]:
     Every name is unique, also against the machines and ramps kept beside them (a clash takes
     the slot number as a suffix).
     """
+    prev, lp, _ = all_slot_names(spec)
+    return prev, lp
+
+
+def held_slot_names(spec: ir.Spec) -> list[str]:
+    """Readable names of the held() slots: `held_<signal>` for a signal that is one held() call
+    or whose condition is a plain reference (`held_<name>`), else after the signal it sits in;
+    unique among all slot names as in `slot_names`."""
+    return all_slot_names(spec)[2]
+
+
+def all_slot_names(spec: ir.Spec) -> tuple[list[str], list[str], list[str]]:
+    """The names of the prev(), lowpass() and held() slots (see `slot_names`)."""
     prev: dict[int, str] = {}
     lp: dict[int, str] = {}
+    held: dict[int, str] = {}
     # the other fields of a backend's state: machines, their tick counters, ramps
     used: set[str] = {m.name for m in spec.machines} | {f"{m.name}__ticks" for m in spec.machines}
     used |= {f"ramp_{o.name}" for o in spec.outputs}
@@ -158,9 +186,13 @@ def slot_names(spec: ir.Spec) -> tuple[list[str], list[str]]:
             elif isinstance(node, ir.LowPass) and node.slot not in lp:
                 base = sig.name if node is sig.expr else (_holds(node.arg) or sig.name)
                 lp[node.slot] = unique(f"lp_{base}", node.slot)
+            elif isinstance(node, ir.Held) and node.slot not in held:
+                base = sig.name if node is sig.expr else (_holds(node.arg) or sig.name)
+                held[node.slot] = unique(f"held_{base}", node.slot)
     prev_names = [prev.get(k, f"prev_{k}") for k in range(len(spec.prev_slots))]
     lp_names = [lp.get(k, f"lp_{k}") for k in range(spec.lowpass_slots)]
-    return prev_names, lp_names
+    held_names = [held.get(k, f"held_{k}") for k in range(spec.held_slots)]
+    return prev_names, lp_names, held_names
 
 
 def _root_exprs(spec: ir.Spec) -> list[ir.Expr]:
@@ -175,8 +207,8 @@ def _root_exprs(spec: ir.Spec) -> list[ir.Expr]:
 
 def live_signals(spec: ir.Spec) -> set[str]:
     """Signals whose value a guard, a state output, an output or an invariant reads (directly or
-    through other signals). The rest need not be computed: their prev() and lowpass() slots are
-    advanced only if a live expression reads them too."""
+    through other signals). The rest need not be computed: their prev(), lowpass() and held()
+    slots are advanced only if a live expression reads them too."""
     by_name = {s.name: s for s in spec.signals}
     live: set[str] = set()
     todo = list(_root_exprs(spec))
@@ -190,17 +222,25 @@ def live_signals(spec: ir.Spec) -> set[str]:
 
 def live_slots(spec: ir.Spec) -> tuple[set[int], set[int]]:
     """The prev() and lowpass() slots some live expression reads."""
+    slots = live_slots_by_kind(spec)
+    return slots["prev"], slots["lp"]
+
+
+def live_held(spec: ir.Spec) -> set[int]:
+    """The held() slots some live expression reads."""
+    return live_slots_by_kind(spec)["held"]
+
+
+def live_slots_by_kind(spec: ir.Spec) -> dict[str, set[int]]:
+    """The slots some live expression reads, by `slot_kind`."""
     live = live_signals(spec)
-    prev: set[int] = set()
-    lp: set[int] = set()
+    slots: dict[str, set[int]] = {"prev": set(), "lp": set(), "held": set()}
     exprs = _root_exprs(spec) + [s.expr for s in spec.signals if s.name in live]
     for e in exprs:
         for node in ir.walk(e):
-            if isinstance(node, ir.Prev):
-                prev.add(node.slot)
-            elif isinstance(node, ir.LowPass):
-                lp.add(node.slot)
-    return prev, lp
+            if isinstance(node, STATEFUL_NODES):
+                slots[slot_kind(node)].add(node.slot)
+    return slots
 
 
 def timed(m: ir.Machine) -> bool:

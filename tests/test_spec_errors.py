@@ -72,7 +72,7 @@ CASES = [
     ("signal_uses_itself", edit('s1: "x > th"', 's1: "s1 or x > th"'), "s1 or", "signal 's1' refers to itself: a signal may only use those above it"),
     ("output_uses_itself", edit('"if m.b then 1 else 0"', '"if m.b then y else 0"'), "y else", "output 'y' refers to itself: an output may only use those above it"),
     ("output_in_guard", edit('when: "s1"}', 'when: "y > 0"}'), "y > 0", "output 'y' is computed after the machines step: only outputs and invariants may read it"),
-    ("unknown_function", edit('s1: "x > th"', 's1: "sqrt(x) > th"'), "sqrt", "unknown function 'sqrt' (have: abs, clamp, crosses_down, crosses_up, falling, lowpass, max, min, peak, prev, rising, settled, sum, valid)"),
+    ("unknown_function", edit('s1: "x > th"', 's1: "sqrt(x) > th"'), "sqrt", "unknown function 'sqrt' (have: abs, clamp, crosses_down, crosses_up, falling, held, lowpass, max, min, peak, prev, rising, settled, sum, valid)"),
     ("wrong_arity", edit('s1: "x > th"', 's1: "clamp(x, 0) > th"'), "clamp", "clamp() takes 3 arguments, got 2"),
     ("bad_unit", edit("unit: deg/s", "unit: deg//s"), "deg//s", "bad unit 'deg//s': expected a unit symbol at '/s'"),
     ("range_inverted", edit("range: [0, 100], default", "range: [100, 0], default"), "[100, 0]", "range lower bound 100 is above the upper bound 0"),

@@ -16,6 +16,7 @@ from ..semantics import (
     PI,
     SIN_COEFFS,
     const_name,
+    live_held,
     live_signals,
     live_slots,
     lowpass_alpha,
@@ -49,6 +50,7 @@ class _Emitter:
         # What no guard, output or invariant reads is not computed (as in the C backend).
         self.live = live_signals(spec)
         self.live_prev, self.live_lp = live_slots(spec)
+        self.live_held = live_held(spec)
 
     # ------------------------------------------------------------- output helpers
 
@@ -107,6 +109,8 @@ class _Emitter:
             return f"prev{e.slot}", _ATOM
         if isinstance(e, ir.LowPass):
             return f"lp{e.slot}", _ATOM
+        if isinstance(e, ir.Held):
+            return f"held{e.slot}", _ATOM
         if isinstance(e, ir.Unary):
             return self.unary(e)
         if isinstance(e, ir.Binary):
@@ -296,6 +300,8 @@ class _Emitter:
         zero = self.const(0.0)
         out.append(f"        self._prev = [{', '.join(('False' if t is Ty.BOOL else zero) for t in spec.prev_slots)}]")
         out.append(f"        self._lp = [{', '.join([zero] * spec.lowpass_slots)}]")
+        if spec.held_slots:  # consecutive ticks on which each held() condition was true
+            out.append(f"        self._held = [{', '.join(['0'] * spec.held_slots)}]")
         out.append(f"        self._ramp_y = [{', '.join([zero] * nr)}]")
         out.append(f"        self._ramp_start = [{', '.join([zero] * nr)}]")
         out.append(f"        self._ramp_target = [{', '.join([zero] * nr)}]")
@@ -377,6 +383,12 @@ class _Emitter:
             w(f"y = s._lp[{k}]")
             w(f"lp{node.slot} = x if (first or not (y - y == 0)) else y + {alpha} * (x - y)")
             w(f"s._lp[{k}] = lp{node.slot}")
+        elif isinstance(node, ir.Held) and node.slot in self.live_held:
+            k = node.slot
+            w(f"c = s._held[{k}]  # held(), {self.cite(node.loc)}: consecutive true ticks, saturating")
+            w(f"c = (c + 1 if c < U32_MAX else c) if {self.at(node.arg, _OR)} else 0")
+            w(f"s._held[{k}] = c")
+            w(f"held{k} = c > {self.duration(node.duration)}")
 
     def _machine(self, m: ir.Machine) -> None:
         w = self.w

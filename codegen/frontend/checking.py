@@ -24,8 +24,9 @@ ARITY = {
     "min": (2, 99), "max": (2, 99), "clamp": (3, 3), "abs": (1, 1), "sum": (1, 1),
     "prev": (1, 1), "lowpass": (2, 2), "crosses_up": (2, 2), "crosses_down": (2, 2),
     "peak": (2, 2), "rising": (1, 1), "falling": (1, 1), "valid": (1, 99), "settled": (1, 1),
+    "held": (2, 2),
 }
-STATEFUL = {"prev", "lowpass", "crosses_up", "crosses_down", "peak", "rising", "falling"}
+STATEFUL = {"prev", "lowpass", "crosses_up", "crosses_down", "peak", "rising", "falling", "held"}
 
 
 def state_out_keys(m: ir.Machine) -> set[str]:
@@ -294,6 +295,8 @@ class Checker:
             return self.valid(node), None
         if f == "settled":
             return self.settled(node), None
+        if f == "held":
+            return self.held(node), None
         args = [self.check(a) for a in node.args]
         if f in ("rising", "falling"):
             (a, _), = args
@@ -335,6 +338,25 @@ class Checker:
             if p.kind is Ty.REAL and p.unit == (("ms", 1),) and p.lo >= 0:
                 return ir.Duration(None, p, loc)
         raise self.err(node, "the time constant of lowpass() must be a number of ms or a parameter in ms with range >= 0")
+
+    def held(self, node: Call) -> ir.Expr:
+        b, _ = self.check(node.args[0])
+        self.want(node.args[0], b, Ty.BOOL, "the first argument of held()")
+        d = node.args[1]
+        self.poisoned(d)
+        loc = self.at(d.pos)
+        if isinstance(d, Num):
+            if not (0 <= d.value <= 600000):
+                raise self.err(d, "the duration of held() must be within [0, 600000] ms")
+            return lowering.held(self.b, b, ir.Duration(d.value, None, loc), self.at(node.pos))
+        if isinstance(d, Name) and d.attr is None and d.name in self.b.params:
+            p = self.b.params[d.name]
+            if p.kind is not Ty.REAL or p.unit != (("ms", 1),):
+                raise self.err(d, f"parameter '{p.name}' used as the duration of held() must be real with unit ms")
+            if p.lo < 0:
+                raise self.err(d, f"parameter '{p.name}' used as the duration of held() must have a range >= 0")
+            return lowering.held(self.b, b, ir.Duration(None, p, loc), self.at(node.pos))
+        raise self.err(d, "the duration of held() must be a number of ms or a parameter in ms")
 
     def sum(self, node: Call) -> Typed:
         arg = node.args[0]

@@ -31,7 +31,7 @@ class Scope:
     signals: float  # signals declared before this position (by declaration index) are visible
     outputs: float  # likewise for outputs (output and invariant scopes)
     machine: str | None = None  # the machine whose guard or state output this is
-    stateful: bool = False  # prev/lowpass allowed
+    stateful: bool = False  # prev/lowpass/held allowed
 
 
 @dataclass
@@ -54,6 +54,7 @@ class Context:
     prev_slots: dict[ir.Expr, int] = field(default_factory=dict)
     prev_types: list[Ty] = field(default_factory=list)
     lp_slots: dict[tuple[ir.Expr, str], int] = field(default_factory=dict)
+    held_slots: dict[tuple[ir.Expr, str], int] = field(default_factory=dict)
     errors: list[SpecError] = field(default_factory=list)
 
     def attempt(self, name: str | None, fn: Callable[[], None]) -> bool:

@@ -106,6 +106,7 @@ def _build(ctx: Context, overrides: dict[str, str]) -> ir.Spec:
         invariants=invs,
         prev_slots=ctx.prev_types,
         lowpass_slots=len(ctx.lp_slots),
+        held_slots=len(ctx.held_slots),
         doc=doc(top),
         fault_bound_ms=sf.fault_bound_ms,
         max_rate=sf.max_rate,

@@ -3,7 +3,8 @@
 `a -> b` becomes `not a or b`; `rising`, `falling`, `crosses_up`, `crosses_down` and `peak`
 become comparisons over `prev`; `sum(a[i:j])` unrolls left to right; `valid(x, y)` and
 `inputs_valid` become a conjunction. Each distinct `prev()` argument (by structure) and each
-distinct (`lowpass()` argument, time constant) owns a numbered slot.
+distinct (`lowpass()` argument, time constant) and (`held()` condition, duration) owns a
+numbered slot.
 """
 
 from __future__ import annotations
@@ -24,6 +25,11 @@ def prev(ctx: Context, arg: ir.Expr, loc: Loc) -> ir.Expr:
 def lowpass(ctx: Context, x: ir.Expr, tau: ir.Duration, loc: Loc) -> ir.Expr:
     slot = ctx.lp_slots.setdefault((x, tau.key), len(ctx.lp_slots))
     return ir.LowPass(Ty.REAL, loc, slot, x, ir.Alpha(tau))
+
+
+def held(ctx: Context, b: ir.Expr, duration: ir.Duration, loc: Loc) -> ir.Expr:
+    slot = ctx.held_slots.setdefault((b, duration.key), len(ctx.held_slots))
+    return ir.Held(Ty.BOOL, loc, slot, b, duration)
 
 
 def _b(loc: Loc, op: str, a: ir.Expr, c: ir.Expr) -> ir.Expr:

@@ -21,7 +21,7 @@ RESERVED = {
     "not", "then", "in", "is", "def", "class", "from", "import", "pass", "lambda", "with",
     "yield", "assert", "del", "global", "nonlocal", "raise", "try", "except", "finally",
     "elif", "none", "self", "min", "max", "abs", "sum", "clamp", "prev", "lowpass", "valid",
-    "settled", "peak", "crosses_up", "crosses_down", "rising", "falling", "inputs_valid",
+    "settled", "peak", "crosses_up", "crosses_down", "rising", "falling", "inputs_valid", "held",
     "np", "math", "state", "params", "inputs", "outputs",
 }
 

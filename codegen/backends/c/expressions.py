@@ -14,7 +14,7 @@ from collections.abc import Callable
 
 from ... import ir
 from ...ir import Ty
-from ...semantics import real_repr
+from ...semantics import STATEFUL_NODES, real_repr
 from .names import Names
 
 # C precedence, higher binds tighter.
@@ -81,6 +81,8 @@ class CExpr:
             return self.names.prev[e.slot], PRIMARY
         if isinstance(e, ir.LowPass):
             return self.names.lp[e.slot], PRIMARY
+        if isinstance(e, ir.Held):
+            return self.names.held[e.slot], PRIMARY
         if isinstance(e, ir.Unary):
             return self.unary(e)
         if isinstance(e, ir.Binary):
@@ -139,7 +141,7 @@ class CExpr:
                 total += len(ir.walk(node.signal.expr)) + self.dear(node.signal.expr)
             elif isinstance(node, ir.Valid) and f"ok__{node.input.name}" in self.inline:
                 total += 2 * (node.input.size or 1) + 1
-            elif not isinstance(node, (ir.Prev, ir.LowPass)):
+            elif not isinstance(node, STATEFUL_NODES):
                 stack.extend(ir.children(node))
         return total
 
@@ -182,6 +184,8 @@ class CExpr:
                 names.add(self.names.prev[node.slot])
             elif isinstance(node, ir.LowPass):
                 names.add(self.names.lp[node.slot])
+            elif isinstance(node, ir.Held):
+                names.add(self.names.held[node.slot])
             else:
                 if isinstance(node, ir.InputElem):
                     names.add("in")

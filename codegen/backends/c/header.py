@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 from ... import GENERATOR_FORMAT, ir
 from ...ir import Ty
-from ...semantics import live_slots, timed
+from ...semantics import live_held, live_slots, timed
 from ...units import fmt
 from .layout import Out
 from .names import Names, comment
@@ -66,6 +66,7 @@ class Header:
         self.file = cite
         self.real = "float" if spec.real == "float32" else "double"
         self.live_prev, self.live_lp = live_slots(spec)
+        self.live_held = live_held(spec)
 
     def cite(self, loc: object) -> str:
         return f"{self.file}:{getattr(loc, 'line', 0)}"
@@ -123,6 +124,9 @@ class Header:
         for k in range(spec.lowpass_slots):
             if k in self.live_lp:
                 fields.append(Field(self.real, names.lp[k], None, "low-pass filter output"))
+        for k in range(spec.held_slots):
+            if k in self.live_held:
+                fields.append(Field("uint32_t", names.held[k], None, "ticks its held() condition has been true in a row"))
         for o in spec.ramped():
             r = _SIZE[self.real]
             fields.append(Field(f"{names.n}_ramp", names.ramp_field(o), None, f"ramp of output {o.name}", (3 * r + 8, r)))

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from ... import ir
 from ...errors import Loc, SpecError
-from ...semantics import slot_names
+from ...semantics import all_slot_names
 from ..reserved import check_spec_name
 
 # Identifiers of C99 and its headers that a spec name may not take where it becomes a C name.
@@ -31,7 +31,7 @@ class Names:
         self.spec = spec
         self.n = spec.name
         self.P = spec.name.upper()
-        self.prev, self.lp = slot_names(spec)
+        self.prev, self.lp, self.held = all_slot_names(spec)
 
     def state_const(self, m: ir.Machine, index: int) -> str:
         return f"{self.P}_{m.name.upper()}_{m.states[index].name.upper()}"

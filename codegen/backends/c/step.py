@@ -16,14 +16,18 @@ from dataclasses import dataclass, field
 from ... import ir
 from ...ir import Ty
 from ...semantics import (
+    STATEFUL_NODES,
     _root_exprs,
+    live_held,
     live_signals,
     live_slots,
+    live_slots_by_kind,
     lowpass_alpha,
     ms_to_ticks,
     round_real,
     shape_members,
     signal_stateful,
+    slot_kind,
     stateful_nodes,
     timed,
 )
@@ -46,7 +50,8 @@ class Step:
         self.locals: list[str] = []
         self.live = live_signals(spec)
         self.live_prev, self.live_lp = live_slots(spec)
-        ex.inline = plan_inlining(spec, self.live, self.live_prev, self.live_lp)
+        self.live_held = live_held(spec)
+        ex.inline = plan_inlining(spec, self.live)
         self.groups = output_groups(spec, ex)
         self.sunk = sink_signals(spec, self.live, ex, self.groups)
 
@@ -106,6 +111,8 @@ class Step:
             return f"{self.ctype(self.spec.prev_slots[self.names.prev.index(name)])} {name}"
         if name in self.names.lp:
             return f"{self.real} {name}"
+        if name in self.names.held:
+            return f"bool {name}"
         return f"bool {name}"
 
     # ------------------------------------------------------------- the step
@@ -218,6 +225,18 @@ class Step:
             w(f"const {self.real} {name} = (first || !{fin}(s->{name})) ? {name}__in")
             w(f"    : s->{name} + {alpha} * ({name}__in - s->{name});")
             w(f"s->{name} = {name};")
+            self.locals.append(name)
+        elif isinstance(node, ir.Held) and node.slot in self.live_held:
+            name = self.names.held[node.slot]
+            w(f"/* held(), {self.cite(node.loc)}: ticks its condition has been true in a row, saturating */")
+            w(f"if ({self.ex(node.arg)}) {{")
+            w(f"    if (s->{name} < UINT32_MAX) {{")
+            w(f"        s->{name}++;")
+            w("    }")
+            w("} else {")
+            w(f"    s->{name} = 0u;")
+            w("}")
+            w(f"const bool {name} = s->{name} > {self.duration(node.duration)};")
             self.locals.append(name)
 
     # ------------------------------------------------------------- machines
@@ -592,24 +611,25 @@ _Ctx = tuple[str, str, int]  # (switch kind, machine, state) or _TOP
 
 
 def _pure_refs(e: ir.Expr) -> list[ir.Expr]:
-    """Signal and valid() references of an expression, not looking inside prev() / lowpass()
-    (their arguments are computed where the stateful slot is advanced)."""
+    """Signal and valid() references of an expression, not looking inside prev() / lowpass() /
+    held() (their arguments are computed where the stateful slot is advanced)."""
     out: list[ir.Expr] = []
     stack = [e]
     while stack:
         node = stack.pop()
         if isinstance(node, (ir.SignalRef, ir.Valid)):
             out.append(node)
-        elif not isinstance(node, (ir.Prev, ir.LowPass)):
+        elif not isinstance(node, STATEFUL_NODES):
             stack.extend(ir.children(node))
     return out
 
 
-def _use_sites(spec: ir.Spec, live_prev: set[int], live_lp: set[int]) -> list[tuple[ir.Expr, _Ctx]]:
+def _use_sites(spec: ir.Spec) -> list[tuple[ir.Expr, _Ctx]]:
     sites: list[tuple[ir.Expr, _Ctx]] = []
+    live = live_slots_by_kind(spec)
     for node in stateful_nodes(spec):
-        assert isinstance(node, (ir.Prev, ir.LowPass))
-        if node.slot in (live_prev if isinstance(node, ir.Prev) else live_lp):
+        assert isinstance(node, STATEFUL_NODES)
+        if node.slot in live[slot_kind(node)]:
             sites.append((node.arg, _TOP))
     for m in spec.machines:
         for st in m.states:
@@ -622,7 +642,7 @@ def _use_sites(spec: ir.Spec, live_prev: set[int], live_lp: set[int]) -> list[tu
     return sites
 
 
-def plan_inlining(spec: ir.Spec, live: set[str], live_prev: set[int], live_lp: set[int]) -> dict[str, str]:
+def plan_inlining(spec: ir.Spec, live: set[str]) -> dict[str, str]:
     """Pure locals (signals, valid()) to write out at their uses instead of computing up front.
 
     A local qualifies when all its uses sit in different cases of one machine's state switch:
@@ -632,7 +652,7 @@ def plan_inlining(spec: ir.Spec, live: set[str], live_prev: set[int], live_lp: s
     """
     sig_by_name = {f"sig__{s.name}": s for s in spec.signals if s.name in live}
     inline: dict[str, str] = {}  # local -> the machine whose switch evaluates it
-    sites = _use_sites(spec, live_prev, live_lp)
+    sites = _use_sites(spec)
     while True:
         uses: dict[str, list[_Ctx]] = {}
         for name, sig in sig_by_name.items():
