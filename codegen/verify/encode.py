@@ -1,7 +1,7 @@
 """The step relation of a spec as z3 terms, unrolled over ticks, built on demand.
 
 Each `Frame` is one tick of the generated reference model (backends/python_model.py): inputs
-sampled and checked, signals with their prev/lowpass slots, machines stepped in order with
+sampled and checked, signals with their prev/lowpass/held slots, machines stepped in order with
 timers and at most one transition, outputs with ramps and saturation, invariants on the
 post-transition state. Terms are built only when a property asks for them, so a query carries
 only the cone of influence of what it checks (a reachability query on `gait` never builds the
@@ -22,7 +22,7 @@ import z3
 
 from .. import ir
 from ..ir import Ty
-from ..semantics import PI, SIN_COEFFS, lowpass_alpha, ms_to_ticks, shape_members, stateful_nodes
+from ..semantics import PI, SIN_COEFFS, lowpass_alpha, ms_to_ticks, shape_members, slot_kind, stateful_nodes
 from .arith import Arith, Term, counter_const, counter_inc_sat, round_to
 
 Key = tuple[Any, ...]
@@ -144,8 +144,7 @@ class System:
         self._taken_params = 0
         self.slot_nodes: dict[Key, ir.Expr] = {}
         for node in stateful_nodes(spec):
-            kind = "prev" if isinstance(node, ir.Prev) else "lp"
-            self.slot_nodes[(kind, node.slot)] = node  # type: ignore[attr-defined]
+            self.slot_nodes[(slot_kind(node), node.slot)] = node  # type: ignore[attr-defined]
         # Every input constraint of the chosen domain, keyed (frame, input) so each goes in once.
         self.free_state: dict[Key, Term] = {}
 
@@ -176,7 +175,7 @@ class System:
         if kind == "st":
             m = spec.machines[key[1]]
             return z3.BitVecVal(m.initial, state_bits(len(m.states)))
-        if kind in ("tk", "rk", "rn"):
+        if kind in ("tk", "rk", "rn", "held"):
             return counter_const(0)
         if kind == "prev":
             return z3.BoolVal(False) if spec.prev_slots[key[1]] is Ty.BOOL else a.const(0.0)
@@ -198,7 +197,7 @@ class System:
             t = z3.BitVec(name, state_bits(len(m.states)))
             # A machine variable only ever holds one of its states.
             self.frame_constraints.append(z3.ULT(t, z3.BitVecVal(len(m.states), t.size())))
-        elif kind in ("tk", "rk", "rn"):
+        elif kind in ("tk", "rk", "rn", "held"):  # counters: any 32-bit value
             t = z3.BitVec(name, 32)
         elif kind == "prev" and self.spec.prev_slots[key[1]] is Ty.BOOL:
             t = z3.Bool(name)
@@ -264,7 +263,7 @@ class Frame:
             t = self.machine(self.sys.spec.machines[key[1]]).post
         elif kind == "tk":
             t = self.machine(self.sys.spec.machines[key[1]]).post_ticks
-        elif kind in ("prev", "lp"):
+        elif kind in ("prev", "lp", "held"):
             t = self.stateful_update(kind, key[1])[1]
         else:
             r = self.ramp(key[1])
@@ -388,10 +387,12 @@ class Frame:
             return self.stateful_update("prev", x.slot)[0]
         if isinstance(x, ir.LowPass):
             return self.stateful_update("lp", x.slot)[0]
+        if isinstance(x, ir.Held):
+            return self.stateful_update("held", x.slot)[0]
         raise NotImplementedError(f"IR node {type(x).__name__}")
 
     def stateful_update(self, kind: str, slot: int) -> tuple[Term, Term]:
-        """(value this tick, value kept for the next tick) of a prev() or lowpass() slot."""
+        """(value this tick, value kept for the next tick) of a prev(), lowpass() or held() slot."""
         key = ("slot", kind, slot)
         got = self.memo.get(key)
         if got is not None:
@@ -402,6 +403,10 @@ class Frame:
         if isinstance(node, ir.Prev):
             new = self.e(node.arg, None)
             res = (z3.If(self.first, new, y), new)
+        elif isinstance(node, ir.Held):
+            # consecutive ticks on which the condition is true, saturating; held is `c > ticks`
+            c = z3.If(self.e(node.arg, None), counter_inc_sat(y), counter_const(0))
+            res = (z3.UGT(c, self.sys.params.ticks(node.duration)), c)
         else:
             assert isinstance(node, ir.LowPass)
             xv = self.e(node.arg, None)

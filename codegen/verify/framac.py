@@ -3,8 +3,8 @@ and state the spec allows, and a runner that counts Eva's alarms.
 
 The harness `main` sets every parameter through the generated setter to any value of its
 declared range (enums to any member), fills the state with arbitrary bits (machine variables
-to any of their states, bools to 0 or 1: the only constraints the C types leave implicit), and
-the inputs in one of two modes:
+to any of their states, bools to 0 or 1: the only constraints the C types leave implicit; tick
+and held() counters any uint32), and the inputs in one of two modes:
 
 - `ranged`: every real input anywhere in its declared range, every bool either way, every age
   any uint32 (so fresh and stale both);
@@ -27,7 +27,7 @@ from pathlib import Path
 
 from .. import ir
 from ..ir import Ty
-from ..semantics import live_slots, round_real, slot_names
+from ..semantics import all_slot_names, live_held, live_slots, round_real
 
 MODES = ("ranged", "any")
 
@@ -74,10 +74,13 @@ def harness(spec: ir.Spec, mode: str = "ranged") -> str:
     ]
     for m in spec.machines:
         lines.append(f"    s.{m.name} = (uint8_t)Frama_C_interval(0, {len(m.states) - 1});")
-    prev_names, live_prev = slot_names(spec)[0], live_slots(spec)[0]  # the state fields the C backend emits
+    prev_names, _, held_names = all_slot_names(spec)  # the state fields the C backend emits
+    live_prev = live_slots(spec)[0]
     for k, ty in enumerate(spec.prev_slots):
         if ty is Ty.BOOL and k in live_prev:
             lines.append(f"    s.{prev_names[k]} = Frama_C_nondet(0, 1) != 0;")
+    for k in sorted(live_held(spec)):  # a counter of consecutive true ticks: every count, saturated or not
+        lines.append(f"    s.{held_names[k]} = Frama_C_unsigned_int_interval(0u, 4294967295u);")
     lines.append("    s.started__ = Frama_C_nondet(0, 1) != 0;")
     lines.append("    Frama_C_make_unknown((char *)&in, sizeof in);")
     for i in spec.inputs:
