@@ -142,10 +142,12 @@ def rows(cases: list[Case]) -> list[dict[str, Any]]:
             row["switch_ms"] = _agg([leg.switch_ms for _, leg in fr], "max")
             row["return_ms"] = _agg([leg.return_ms for _, leg in fr], "max")
             row["f1_during"] = _agg([leg.accuracy["during"].f1 for _, leg in fr], "min")
-            row["f1_during_no_fault"] = _agg([leg.accuracy_no_fault["during"].f1 for _, leg in fr], "min")
-            row["timing_during_mean_ms"] = _agg([leg.accuracy["during"].mean_ms for _, leg in fr], "max")
-            row["timing_during_sd_ms"] = _agg([leg.accuracy["during"].sd_ms for _, leg in fr], "max")
-            row["timing_no_fault_mean_ms"] = _agg([leg.accuracy_no_fault["during"].mean_ms for _, leg in fr], "max")
+            row["f1_during_fault_to_zero"] = _agg([leg.accuracy_fault_to_zero["during"].f1 for _, leg in fr], "max")
+            row["f1_hips"] = _agg([leg.accuracy["hips"].f1 for _, leg in fr], "min")
+            row["f1_hips_no_fault"] = _agg([leg.accuracy_no_fault["hips"].f1 for _, leg in fr], "min")
+            row["timing_hips_mean_ms"] = _agg([leg.accuracy["hips"].mean_ms for _, leg in fr], "max")
+            row["timing_hips_sd_ms"] = _agg([leg.accuracy["hips"].sd_ms for _, leg in fr], "max")
+            row["timing_hips_no_fault_mean_ms"] = _agg([leg.accuracy_no_fault["hips"].mean_ms for _, leg in fr], "max")
             row["f1_after"] = _agg([leg.accuracy["after"].f1 for _, leg in fr], "min")
             row["assist_kept"] = _agg([r.assist_kept for r, _ in fr], "min")
             row["assist_fault_to_zero"] = _agg([r.assist_fault_to_zero for r, _ in fr], "max")
@@ -169,15 +171,15 @@ def _f(a: tuple[float | None, float | None, int], fmt: str = ".0f", scale: float
 
 
 def format_rows(rs: list[dict[str, Any]]) -> str:
-    head = ("| source | kind | cases | switch ms | return ms | F1 % during: auto | insole (no fault) | "
-            "timing during ms: auto | insole | assist kept % | fault-to-zero %: window | after | "
+    head = ("| source | kind | cases | switch ms | return ms | F1 % during: auto | foot_sensors | F1 % on the hips | insole, same ticks | "
+            "timing on the hips ms | insole | assist kept % | fault-to-zero %: window | after | "
             "fault ms (auto) | step Nm, no ramp: switch | no fault | minjerk: switch | no fault |")
     lines = [head, "|" + "---|" * (head.count("|") - 1)]
     for r in rs:
         lines.append(
             f"| {r['source']} | {r['kind']} | {r['cases']} | {_f(r['switch_ms'])} | {_f(r['return_ms'])} | "
-            f"{_f(r['f1_during'], scale=100)} | {_f(r['f1_during_no_fault'], scale=100)} | "
-            f"{_f(r['timing_during_mean_ms'], '+.0f')} | {_f(r['timing_no_fault_mean_ms'], '+.0f')} | "
+            f"{_f(r['f1_during'], scale=100)} | {_f(r['f1_during_fault_to_zero'], scale=100)} | {_f(r['f1_hips'], scale=100)} | {_f(r['f1_hips_no_fault'], scale=100)} | "
+            f"{_f(r['timing_hips_mean_ms'], '+.0f')} | {_f(r['timing_hips_no_fault_mean_ms'], '+.0f')} | "
             f"{_f(r['assist_kept'], scale=100)} | {_f(r['assist_fault_to_zero'], scale=100)} | "
             f"{_f(r['assist_fault_to_zero_after'], scale=100)} | {_f(r['fault_state_ms_auto'])} | "
             f"{_f(r['step_nm_none'], '.2f')} | {_f(r['no_fault_step_nm_none'], '.2f')} | "

@@ -15,8 +15,10 @@ and reports, per fault and leg (docs/evaluation.md, "Sensor fallback"):
 * `switch_ms`: fault onset to the first tick on the hip source (None: the leg did not switch
   while the fault lasted); `return_ms`: fault end to the first tick back on the insole;
 * event accuracy (F1, timing mean and SD of heel strikes and toe-offs pooled, the matching of
-  `evaluate`) before, during and after the fault window, in the faulted run and in the no-fault
-  run over the same windows (the insole's own accuracy there);
+  `evaluate`) before, during and after the fault window, and `hips`: from the switch to the end
+  of the window (the leg on the hip rules; empty when it did not switch), in the faulted run and
+  in the no-fault run over the same windows (the insole's own accuracy there) and in the
+  fault-to-zero run (the foot-sensor rules reading the faulted insole);
 * assistance kept: the torque integral (tau_l + tau_r) over the fault window divided by the
   no-fault run's, for auto and for fault-to-zero; the same after the window, to the end;
 * torque steps: the largest per-tick |d tau| (either leg) within +-`step_ticks` of the leg's
@@ -57,7 +59,7 @@ KINDS = FAULT_KINDS
 STEP_TICKS = 5
 # side, detector machine, reference column, source output
 LEGS = (("left", "leg_l", "contact_l", "source_l"), ("right", "leg_r", "contact_r", "source_r"))
-WINDOWS = ("before", "during", "after")
+WINDOWS = ("before", "during", "hips", "after")
 
 
 # ------------------------------------------------------------------ faults
@@ -191,8 +193,9 @@ class LegFallback:
     leg: str  # left, right
     switch_ms: float | None  # fault onset -> the first tick on the hip source
     return_ms: float | None  # fault end -> the first tick back on the insole
-    accuracy: dict[str, Accuracy]  # before / during / after: the faulted run (auto)
+    accuracy: dict[str, Accuracy]  # before / during / hips / after: the faulted run (auto)
     accuracy_no_fault: dict[str, Accuracy]  # the same windows, no-fault run
+    accuracy_fault_to_zero: dict[str, Accuracy]  # the same windows, faulted run of foot_sensors
     step_at_switch_nm: float | None  # largest |d tau| per tick within +-step_ticks of the switch
     step_at_return_nm: float | None
 
@@ -254,8 +257,8 @@ def fallback_report(spec: ir.Spec, trace: Trace, faults: Sequence[SensorFault], 
             src = r_auto.outputs[source]
             on = _first(src[k0:k1] >= 0.5)
             back = None if on is None else _first(src[k1:] < 0.5)
-            windows = _windows(trace, k0, k1, window_ms, settle_ms)
             s_switch = None if on is None else k0 + on
+            windows = _windows(trace, k0, k1, s_switch, window_ms, settle_ms)
             s_return = None if back is None else k1 + back
             legs.append(LegFallback(
                 side,
@@ -263,6 +266,7 @@ def fallback_report(spec: ir.Spec, trace: Trace, faults: Sequence[SensorFault], 
                 None if back is None else _r(back * dt * 1000.0),
                 {w: _accuracy(trace, r_auto, machine, column, lo, hi, window_ms) for w, (lo, hi) in windows.items()},
                 {w: _accuracy(trace, r_clean, machine, column, lo, hi, window_ms) for w, (lo, hi) in windows.items()},
+                {w: _accuracy(trace, r_zero, machine, column, lo, hi, window_ms) for w, (lo, hi) in windows.items()},
                 _step_near(_steps(r_auto), s_switch, step_ticks),
                 _step_near(_steps(r_auto), s_return, step_ticks),
             ))
@@ -329,12 +333,18 @@ def _fault_ms(r: RunResult, k0: int, dt: float) -> float:
     return _r(float(np.count_nonzero(r.states["gait"][k0:] == r.state_names["gait"].index("fault"))) * dt * 1000.0)
 
 
-def _windows(trace: Trace, k0: int, k1: int, window_ms: float, settle_ms: float) -> dict[str, tuple[int, int]]:
+def _windows(trace: Trace, k0: int, k1: int, switch: int | None, window_ms: float,
+             settle_ms: float) -> dict[str, tuple[int, int]]:
     rate = trace.rate_hz
     first = min(trace.ticks, int(np.ceil(settle_ms * rate / 1000.0)))
     last = max(first, trace.ticks - int(np.ceil(window_ms * rate / 1000.0)))
-    return {"before": (first, max(first, k0)), "during": (max(first, k0), max(first, min(k1, last))),
-            "after": (max(first, min(k1, last)), last)}
+
+    def clip(k: int) -> int:
+        return min(max(first, k), last)
+
+    return {"before": (first, clip(k0)), "during": (clip(k0), clip(k1)),
+            "hips": (clip(k1), clip(k1)) if switch is None else (clip(switch), clip(k1)),
+            "after": (clip(k1), last)}
 
 
 def _accuracy(trace: Trace, result: RunResult, machine: str, column: str, lo: int, hi: int,
@@ -401,10 +411,11 @@ def format_report(rep: FallbackReport) -> str:
                      f"{_pct(f.assist_fault_to_zero):>4} / {_pct(f.assist_fault_to_zero_after):<8} "
                      f"{f.fault_state_ms:>7.0f} {f.fault_state_ms_fault_to_zero:>7.0f} {_num(f.max_step_nm, '8.2f')}")
     lines += ["", "fault                         leg    switch  return  F1 and timing (ms), auto | no fault",
-              "                                       ms      ms     before          during          after"]
+              "                                       ms      ms     before               during               "
+              "on the hips          after"]
     for f in rep.faults:
         for leg in f.legs:
-            acc = "  ".join(f"{_acc(leg.accuracy[w]):>9}|{_acc(leg.accuracy_no_fault[w]):<9}" for w in WINDOWS)
+            acc = "  ".join(f"{_acc(leg.accuracy[w]):>10}|{_acc(leg.accuracy_no_fault[w]):<10}" for w in WINDOWS)
             lines.append(f"{f.fault:<29} {leg.leg:<6} {_num(leg.switch_ms):>6} {_num(leg.return_ms):>7}  {acc}")
     return "\n".join(lines)
 
