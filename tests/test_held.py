@@ -177,9 +177,16 @@ def _variants() -> list[ir.Spec]:
     return [load_spec(HELD_SMALL), spec_from(khz, "held_small_1k.yaml"), spec_from(f64, "held_small_f64.yaml")]
 
 
+class _Models(dict[str, CModel]):
+    """The compiled variants, with a short repr (hypothesis prints the test's arguments)."""
+
+    def __repr__(self) -> str:
+        return f"<compiled {', '.join(sorted(self))}>"
+
+
 @pytest.fixture(scope="module")
 def built() -> dict[str, CModel]:
-    return build_many(_variants())
+    return _Models(build_many(_variants()))
 
 
 @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
@@ -326,3 +333,26 @@ def test_eva_finds_no_alarm_with_arbitrary_counters(tmp_path: Path) -> None:
     res = run_eva(spec, tmp_path / "c", "any", work=tmp_path / "eva")
     assert res.ok, res.log[-3000:]
     assert res.alarms == 0, "\n".join(res.alarm_lines)
+
+
+# ------------------------------------------------------------------ gaitspec verify
+
+
+def test_verify_proves_over_counters_and_replays_a_held_counterexample(tmp_path: Path) -> None:
+    """k-induction over free counters proves `held(b, 0) == b`; an invariant that the timing breaks
+    (hold_ms may be 0 ms, settled_on needs 3 ticks) gets a counterexample that the model and the C replay."""
+    from gaitspec.cli_common import replay_runners
+    from gaitspec.verify.run import verify
+
+    src = HELD_SMALL.read_text().replace(
+        "invariants:\n", "invariants:\n  - {name: long_after_on, expr: \"pressed_long -> settled_on\"}\n")
+    spec = spec_from(src, "held_small.yaml")
+    rep = verify(spec, out_dir=tmp_path, runners=replay_runners(True), only=("invariant",))
+    by_name = {r.name: r for r in rep.results}
+    assert by_name["invariant instant_is_pressed"].verdict == "proved"
+    bad = by_name["invariant long_after_on"]
+    assert bad.verdict == "violated" and bad.witness is not None
+    # the earliest failure: hold_ms = 0 (0 ticks) makes pressed_long true on the first tick
+    assert bad.witness.ticks == 1 and float(bad.witness.params["hold_ms"]) == 0.0
+    assert bad.replayed.startswith("confirmed"), bad.replayed
+    assert "python: long_after_on violated at tick 0" in bad.replayed and "c: long_after_on violated at tick 0" in bad.replayed
