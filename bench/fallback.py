@@ -21,6 +21,9 @@ walks with GaitPrint hips, each kind on each leg once, 8 s long, at a random tim
 [10, 100] s. The figures of each kind are aggregated: median and worst (the largest time or
 step, the smallest F1 or share of assistance). The faulted leg's figures are the ones shown.
 
+A second table checks the composites: the hip-only rules (framework actuators_velocity) on
+each, scored against the gaitpdb contact, beside the same rules on the GaitPrint walk itself.
+
 The C build of the spec runs the cases (bit-exact with the Python model, tests/test_c_differential.py);
 `--backend python` runs the model instead (minutes).
 """
@@ -40,11 +43,13 @@ import numpy as np
 
 from gaitspec import ir
 from gaitspec.frontend import load_spec, parse_overrides
+from gaitspec.sim.evaluation.evaluate import evaluate_result, pool_blocks
 from gaitspec.sim.evaluation.fallback import FallbackReport, Runner, fallback_report
 from gaitspec.sim.synthetic import GaitParams, SensorFault, synthetic_trace
 from gaitspec.sim.traces.composite import PAIRS, composite_trace
 from gaitspec.sim.traces.runner import run_python
 from gaitspec.sim.traces.trace import Trace
+from gaitspec.sim.traces.tracefile import bundled_recording, load_trace
 from gaitspec.specs import bundled
 
 KINDS = ("dropout", "nan", "spike", "stuck_loaded", "stuck_unloaded", "zero")
@@ -187,6 +192,39 @@ def format_rows(rs: list[dict[str, Any]]) -> str:
     return "\n".join(lines)
 
 
+def composite_check(spec: ir.Spec, runner: Runner) -> list[dict[str, Any]]:
+    """The hip-only rules (framework actuators_velocity) on each composite, scored against the
+    gaitpdb contact, beside the same rules on the GaitPrint walk the hips came from, scored
+    against its own contact: how much the stride mapping costs the hip events."""
+    av = {"framework": "actuators_velocity"}
+    out = []
+    for insoles, hips in PAIRS:
+        comp = composite_trace(spec, insoles, hips)
+        own = load_trace(spec, bundled_recording(hips), warn=lambda _m: None)
+        row: dict[str, Any] = {"insoles": insoles, "hips": hips}
+        for name, tr in (("composite", comp), ("gaitprint", own)):
+            ev = evaluate_result(spec, tr, runner(spec, tr, av), av)
+            legs = ev["legs"]
+            row[name] = {"f1": ev["overall"]["f1"], "mae_ms": ev["overall"]["error_ms"]["mae"],
+                         "heel_strike_mean_ms": pool_blocks([legs[s]["heel_strike"] for s in ("left", "right")])["error_ms"]["mean"],
+                         "toe_off_mean_ms": pool_blocks([legs[s]["toe_off"] for s in ("left", "right")])["error_ms"]["mean"],
+                         "events": ev["overall"]["reference"]}
+        out.append(row)
+    return out
+
+
+def format_check(rs: list[dict[str, Any]]) -> str:
+    lines = ["| insoles | hips | events | F1 % | heel strike mean ms | toe-off mean ms | MAE ms | "
+             "GaitPrint itself: events | F1 % | heel strike | toe-off | MAE |", "|" + "---|" * 12]
+    for r in rs:
+        c, g = r["composite"], r["gaitprint"]
+        lines.append(f"| {r['insoles'].removesuffix('.csv')} | {r['hips'].removesuffix('.csv')} | {c['events']} | "
+                     f"{100 * c['f1']:.1f} | {c['heel_strike_mean_ms']:+.1f} | {c['toe_off_mean_ms']:+.1f} | {c['mae_ms']:.1f} | "
+                     f"{g['events']} | {100 * g['f1']:.1f} | {g['heel_strike_mean_ms']:+.1f} | {g['toe_off_mean_ms']:+.1f} | "
+                     f"{g['mae_ms']:.1f} |")
+    return "\n".join(lines)
+
+
 def _runner(spec: ir.Spec, backend: str) -> Runner:
     if backend == "python":
         return lambda s, t, p: run_python(s, t, p)
@@ -210,14 +248,18 @@ def main() -> int:
     runner = _runner(spec, args.backend)
     cases = campaign(spec, args.walks, args.seed, {}, runner, progress=lambda m: print(m, file=sys.stderr))
     rs = rows(cases)
+    check = composite_check(spec, runner)
     if args.json:
-        print(json.dumps(rs, indent=2))
+        print(json.dumps({"cases": rs, "composite_check": check}, indent=2))
     else:
         p = spec.params
         defaults = ", ".join(f"{q.name}={q.default:g}" for q in p if q.name in ("stuck_tol", "stuck_ms", "moving_ms", "return_ms"))
         print(f"sensor fallback of {spec.name} ({defaults}); {len(cases)} cases, each median / worst, "
               f"faults {FAULT_S:g} s long, the faulted leg's figures\n")
         print(format_rows(rs))
+        print("\nthe composites: hip-only detection (framework actuators_velocity) against the gaitpdb contact, "
+              "beside GaitPrint's own walk against its contact (ms: detected minus reference)\n")
+        print(format_check(check))
         print(f"\n{time.perf_counter() - t0:.0f} s", file=sys.stderr)
     return 0
 
