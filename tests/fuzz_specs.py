@@ -398,7 +398,7 @@ def _bool_expr(draw: st.DrawFn, sc: Scope, depth: int) -> str:
     if depth > 0:
         choices += ["and", "or", "not", "->", "if"]
         if sc.stateful:
-            choices += ["edge", "cross"]
+            choices += ["edge", "cross", "held"]
     kind = draw(st.sampled_from(choices))
     sub = depth - 1
     if kind == "const":
@@ -417,6 +417,9 @@ def _bool_expr(draw: st.DrawFn, sc: Scope, depth: int) -> str:
         return f"(if {_bool_expr(draw, sc, sub)} then {_bool_expr(draw, sc, sub)} else {_bool_expr(draw, sc, sub)})"
     if kind == "edge":
         return f"{draw(st.sampled_from(['rising', 'falling']))}({_bool_expr(draw, sc, sub)})"
+    if kind == "held":
+        ms = draw(st.sampled_from([*sc.ms_params, "0", "5", "30", "600000", "1e9"]))
+        return f"held({_bool_expr(draw, sc, sub)}, {ms})"
     unit = draw(st.sampled_from(sorted(sc.reals) or ["1"]))
     fn = draw(st.sampled_from(["crosses_up", "crosses_down", "peak"]))
     return f"{fn}({_real_expr(draw, sc, unit, sub)}, {draw(st.sampled_from(_LITERALS))})"
