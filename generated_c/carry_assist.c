@@ -18,9 +18,9 @@
 /* Static size contract: the fields of each struct follow one another without padding (they are
  * ordered by alignment). A build where this fails has an unusual ABI: the array size becomes -1. */
 typedef char carry_assist_inputs_unpadded[offsetof(carry_assist_inputs, enable) == 100u ? 1 : -1];
-typedef char carry_assist_params_unpadded[offsetof(carry_assist_params, ramp) == 87u ? 1 : -1];
-typedef char carry_assist_state_unpadded[offsetof(carry_assist_state, started__) == 95u ? 1 : -1];
-typedef char carry_assist_outputs_unpadded[offsetof(carry_assist_outputs, violated__) == 16u ? 1 : -1];
+typedef char carry_assist_params_unpadded[offsetof(carry_assist_params, ramp) == 115u ? 1 : -1];
+typedef char carry_assist_state_unpadded[offsetof(carry_assist_state, started__) == 153u ? 1 : -1];
+typedef char carry_assist_outputs_unpadded[offsetof(carry_assist_outputs, violated__) == 24u ? 1 : -1];
 
 /* ceil(ms * rate / 1000) in double precision, saturated to uint32 (semantics.ms_to_ticks). */
 static uint32_t gs_ms_to_ticks(double ms)
@@ -48,6 +48,7 @@ static double gs_alpha(double tau_ms)
 static inline bool gs_is_finite(float x) { return (x - x) == 0.0f; }
 static inline float gs_max(float a, float b) { return a > b ? a : b; }
 static inline float gs_clamp(float x, float lo, float hi) { return x < lo ? lo : (x > hi ? hi : x); }
+static inline float gs_abs(float x) { return x < 0.0f ? -x : x; }
 /* Every element within [lo, hi] (false for NaN). With SIMD, counting the elements in range
  * without an early exit lets the compiler test four at a time (gcc does not vectorise at -Os);
  * without, stopping at the first element out of range is cheaper. */
@@ -241,160 +242,194 @@ static float gs_alpha_f(float tau)
 
 void carry_assist_params_init(carry_assist_params *p)
 {
-    p->framework = CARRY_ASSIST_FRAMEWORK_FOOT_SENSORS; /* spec/carry_assist.yaml:19 */
-    p->k_myo = 10.0f; /* spec/carry_assist.yaml:20 */
-    p->emg_max = 1.0f; /* spec/carry_assist.yaml:21 */
-    p->k_double = 0.5f; /* spec/carry_assist.yaml:22 */
-    p->k_single = 0.5f; /* spec/carry_assist.yaml:23 */
-    p->k_swing = 0.0f; /* spec/carry_assist.yaml:24 */
-    p->fsr_on = 110.0f; /* spec/carry_assist.yaml:25 */
-    p->fsr_off = 100.0f; /* spec/carry_assist.yaml:26 */
-    p->fsr2_on = 0.4f; /* spec/carry_assist.yaml:27 */
-    p->fsr2_off = 0.2f; /* spec/carry_assist.yaml:28 */
-    p->fsr2_avg_ms = 1000.0f; /* spec/carry_assist.yaml:29 */
-    p->fsr2_min = 10.0f; /* spec/carry_assist.yaml:30 */
-    p->hip_sign = CARRY_ASSIST_HIP_SIGN_FLEXION_POSITIVE; /* spec/carry_assist.yaml:31 */
-    p->stance_cross = CARRY_ASSIST_STANCE_CROSS_UPWARD; /* spec/carry_assist.yaml:32 */
-    p->peak_min = 90.0f; /* spec/carry_assist.yaml:33 */
-    p->hip_lp_ms = 0.0f; /* spec/carry_assist.yaml:34 */
-    p->debounce_ms = 100.0f; /* spec/carry_assist.yaml:35 */
-    p->ramp = CARRY_ASSIST_RAMP_NONE; /* spec/carry_assist.yaml:36 */
-    p->ramp_on_ms = 0.0f; /* spec/carry_assist.yaml:37 */
-    p->ramp_off_ms = 0.0f; /* spec/carry_assist.yaml:38 */
+    p->framework = CARRY_ASSIST_FRAMEWORK_FOOT_SENSORS; /* spec/carry_assist.yaml:20 */
+    p->k_myo = 10.0f; /* spec/carry_assist.yaml:21 */
+    p->emg_max = 1.0f; /* spec/carry_assist.yaml:22 */
+    p->k_double = 0.5f; /* spec/carry_assist.yaml:23 */
+    p->k_single = 0.5f; /* spec/carry_assist.yaml:24 */
+    p->k_swing = 0.0f; /* spec/carry_assist.yaml:25 */
+    p->fsr_on = 110.0f; /* spec/carry_assist.yaml:26 */
+    p->fsr_off = 100.0f; /* spec/carry_assist.yaml:27 */
+    p->fsr2_on = 0.4f; /* spec/carry_assist.yaml:28 */
+    p->fsr2_off = 0.2f; /* spec/carry_assist.yaml:29 */
+    p->fsr2_avg_ms = 1000.0f; /* spec/carry_assist.yaml:30 */
+    p->fsr2_min = 10.0f; /* spec/carry_assist.yaml:31 */
+    p->hip_sign = CARRY_ASSIST_HIP_SIGN_FLEXION_POSITIVE; /* spec/carry_assist.yaml:32 */
+    p->stance_cross = CARRY_ASSIST_STANCE_CROSS_UPWARD; /* spec/carry_assist.yaml:33 */
+    p->peak_min = 90.0f; /* spec/carry_assist.yaml:34 */
+    p->hip_lp_ms = 0.0f; /* spec/carry_assist.yaml:35 */
+    p->debounce_ms = 100.0f; /* spec/carry_assist.yaml:36 */
+    p->ramp = CARRY_ASSIST_RAMP_NONE; /* spec/carry_assist.yaml:37 */
+    p->ramp_on_ms = 100.0f; /* spec/carry_assist.yaml:38 */
+    p->ramp_off_ms = 100.0f; /* spec/carry_assist.yaml:39 */
+    p->stuck_tol = 1.0f; /* spec/carry_assist.yaml:43 */
+    p->stuck_ms = 1500.0f; /* spec/carry_assist.yaml:44 */
+    p->moving_ms = 1000.0f; /* spec/carry_assist.yaml:45 */
+    p->return_ms = 1000.0f; /* spec/carry_assist.yaml:46 */
     p->fsr2_avg_ms__alpha = (float)gs_alpha((double)p->fsr2_avg_ms);
     p->hip_lp_ms__alpha = (float)gs_alpha((double)p->hip_lp_ms);
     p->debounce_ms__ticks = gs_ms_to_ticks((double)p->debounce_ms);
     p->ramp_on_ms__ticks = gs_ms_to_ticks((double)p->ramp_on_ms);
     p->ramp_off_ms__ticks = gs_ms_to_ticks((double)p->ramp_off_ms);
+    p->stuck_ms__ticks = gs_ms_to_ticks((double)p->stuck_ms);
+    p->moving_ms__ticks = gs_ms_to_ticks((double)p->moving_ms);
+    p->return_ms__ticks = gs_ms_to_ticks((double)p->return_ms);
 }
 
 int carry_assist_set_param(carry_assist_params *p, carry_assist_param_id id, double value)
 {
     switch (id) {
-    case CARRY_ASSIST_PARAM_FRAMEWORK: /* spec/carry_assist.yaml:19 */
-        if (!(value >= 0.0 && value <= 2.0) || (double)(uint8_t)value != value) {
+    case CARRY_ASSIST_PARAM_FRAMEWORK: /* spec/carry_assist.yaml:20 */
+        if (!(value >= 0.0 && value <= 3.0) || (double)(uint8_t)value != value) {
             return CARRY_ASSIST_ERANGE;
         }
         p->framework = (uint8_t)value;
         return CARRY_ASSIST_OK;
-    case CARRY_ASSIST_PARAM_K_MYO: /* spec/carry_assist.yaml:20 */
+    case CARRY_ASSIST_PARAM_K_MYO: /* spec/carry_assist.yaml:21 */
         if (!(value >= 0.0 && value <= 40.0)) {
             return CARRY_ASSIST_ERANGE;
         }
         p->k_myo = (float)value;
         return CARRY_ASSIST_OK;
-    case CARRY_ASSIST_PARAM_EMG_MAX: /* spec/carry_assist.yaml:21 */
+    case CARRY_ASSIST_PARAM_EMG_MAX: /* spec/carry_assist.yaml:22 */
         if (!(value >= 0.05 && value <= 1.0)) {
             return CARRY_ASSIST_ERANGE;
         }
         p->emg_max = (float)value;
         return CARRY_ASSIST_OK;
-    case CARRY_ASSIST_PARAM_K_DOUBLE: /* spec/carry_assist.yaml:22 */
+    case CARRY_ASSIST_PARAM_K_DOUBLE: /* spec/carry_assist.yaml:23 */
         if (!(value >= 0.0 && value <= 1.0)) {
             return CARRY_ASSIST_ERANGE;
         }
         p->k_double = (float)value;
         return CARRY_ASSIST_OK;
-    case CARRY_ASSIST_PARAM_K_SINGLE: /* spec/carry_assist.yaml:23 */
+    case CARRY_ASSIST_PARAM_K_SINGLE: /* spec/carry_assist.yaml:24 */
         if (!(value >= 0.0 && value <= 1.0)) {
             return CARRY_ASSIST_ERANGE;
         }
         p->k_single = (float)value;
         return CARRY_ASSIST_OK;
-    case CARRY_ASSIST_PARAM_K_SWING: /* spec/carry_assist.yaml:24 */
+    case CARRY_ASSIST_PARAM_K_SWING: /* spec/carry_assist.yaml:25 */
         if (!(value >= 0.0 && value <= 1.0)) {
             return CARRY_ASSIST_ERANGE;
         }
         p->k_swing = (float)value;
         return CARRY_ASSIST_OK;
-    case CARRY_ASSIST_PARAM_FSR_ON: /* spec/carry_assist.yaml:25 */
+    case CARRY_ASSIST_PARAM_FSR_ON: /* spec/carry_assist.yaml:26 */
         if (!(value >= 0.0 && value <= 1000.0)) {
             return CARRY_ASSIST_ERANGE;
         }
         p->fsr_on = (float)value;
         return CARRY_ASSIST_OK;
-    case CARRY_ASSIST_PARAM_FSR_OFF: /* spec/carry_assist.yaml:26 */
+    case CARRY_ASSIST_PARAM_FSR_OFF: /* spec/carry_assist.yaml:27 */
         if (!(value >= 0.0 && value <= 1000.0)) {
             return CARRY_ASSIST_ERANGE;
         }
         p->fsr_off = (float)value;
         return CARRY_ASSIST_OK;
-    case CARRY_ASSIST_PARAM_FSR2_ON: /* spec/carry_assist.yaml:27 */
+    case CARRY_ASSIST_PARAM_FSR2_ON: /* spec/carry_assist.yaml:28 */
         if (!(value >= 0.0 && value <= 2.0)) {
             return CARRY_ASSIST_ERANGE;
         }
         p->fsr2_on = (float)value;
         return CARRY_ASSIST_OK;
-    case CARRY_ASSIST_PARAM_FSR2_OFF: /* spec/carry_assist.yaml:28 */
+    case CARRY_ASSIST_PARAM_FSR2_OFF: /* spec/carry_assist.yaml:29 */
         if (!(value >= 0.0 && value <= 2.0)) {
             return CARRY_ASSIST_ERANGE;
         }
         p->fsr2_off = (float)value;
         return CARRY_ASSIST_OK;
-    case CARRY_ASSIST_PARAM_FSR2_AVG_MS: /* spec/carry_assist.yaml:29 */
+    case CARRY_ASSIST_PARAM_FSR2_AVG_MS: /* spec/carry_assist.yaml:30 */
         if (!(value >= 100.0 && value <= 10000.0)) {
             return CARRY_ASSIST_ERANGE;
         }
         p->fsr2_avg_ms = (float)value;
         p->fsr2_avg_ms__alpha = (float)gs_alpha((double)p->fsr2_avg_ms);
         return CARRY_ASSIST_OK;
-    case CARRY_ASSIST_PARAM_FSR2_MIN: /* spec/carry_assist.yaml:30 */
+    case CARRY_ASSIST_PARAM_FSR2_MIN: /* spec/carry_assist.yaml:31 */
         if (!(value >= 0.0 && value <= 1000.0)) {
             return CARRY_ASSIST_ERANGE;
         }
         p->fsr2_min = (float)value;
         return CARRY_ASSIST_OK;
-    case CARRY_ASSIST_PARAM_HIP_SIGN: /* spec/carry_assist.yaml:31 */
+    case CARRY_ASSIST_PARAM_HIP_SIGN: /* spec/carry_assist.yaml:32 */
         if (!(value >= 0.0 && value <= 1.0) || (double)(uint8_t)value != value) {
             return CARRY_ASSIST_ERANGE;
         }
         p->hip_sign = (uint8_t)value;
         return CARRY_ASSIST_OK;
-    case CARRY_ASSIST_PARAM_STANCE_CROSS: /* spec/carry_assist.yaml:32 */
+    case CARRY_ASSIST_PARAM_STANCE_CROSS: /* spec/carry_assist.yaml:33 */
         if (!(value >= 0.0 && value <= 1.0) || (double)(uint8_t)value != value) {
             return CARRY_ASSIST_ERANGE;
         }
         p->stance_cross = (uint8_t)value;
         return CARRY_ASSIST_OK;
-    case CARRY_ASSIST_PARAM_PEAK_MIN: /* spec/carry_assist.yaml:33 */
+    case CARRY_ASSIST_PARAM_PEAK_MIN: /* spec/carry_assist.yaml:34 */
         if (!(value >= 0.0 && value <= 500.0)) {
             return CARRY_ASSIST_ERANGE;
         }
         p->peak_min = (float)value;
         return CARRY_ASSIST_OK;
-    case CARRY_ASSIST_PARAM_HIP_LP_MS: /* spec/carry_assist.yaml:34 */
+    case CARRY_ASSIST_PARAM_HIP_LP_MS: /* spec/carry_assist.yaml:35 */
         if (!(value >= 0.0 && value <= 200.0)) {
             return CARRY_ASSIST_ERANGE;
         }
         p->hip_lp_ms = (float)value;
         p->hip_lp_ms__alpha = (float)gs_alpha((double)p->hip_lp_ms);
         return CARRY_ASSIST_OK;
-    case CARRY_ASSIST_PARAM_DEBOUNCE_MS: /* spec/carry_assist.yaml:35 */
+    case CARRY_ASSIST_PARAM_DEBOUNCE_MS: /* spec/carry_assist.yaml:36 */
         if (!(value >= 0.0 && value <= 500.0)) {
             return CARRY_ASSIST_ERANGE;
         }
         p->debounce_ms = (float)value;
         p->debounce_ms__ticks = gs_ms_to_ticks((double)p->debounce_ms);
         return CARRY_ASSIST_OK;
-    case CARRY_ASSIST_PARAM_RAMP: /* spec/carry_assist.yaml:36 */
+    case CARRY_ASSIST_PARAM_RAMP: /* spec/carry_assist.yaml:37 */
         if (!(value >= 0.0 && value <= 4.0) || (double)(uint8_t)value != value) {
             return CARRY_ASSIST_ERANGE;
         }
         p->ramp = (uint8_t)value;
         return CARRY_ASSIST_OK;
-    case CARRY_ASSIST_PARAM_RAMP_ON_MS: /* spec/carry_assist.yaml:37 */
-        if (!(value >= 0.0 && value <= 500.0)) {
+    case CARRY_ASSIST_PARAM_RAMP_ON_MS: /* spec/carry_assist.yaml:38 */
+        if (!(value >= 20.0 && value <= 500.0)) {
             return CARRY_ASSIST_ERANGE;
         }
         p->ramp_on_ms = (float)value;
         p->ramp_on_ms__ticks = gs_ms_to_ticks((double)p->ramp_on_ms);
         return CARRY_ASSIST_OK;
-    case CARRY_ASSIST_PARAM_RAMP_OFF_MS: /* spec/carry_assist.yaml:38 */
-        if (!(value >= 0.0 && value <= 500.0)) {
+    case CARRY_ASSIST_PARAM_RAMP_OFF_MS: /* spec/carry_assist.yaml:39 */
+        if (!(value >= 20.0 && value <= 500.0)) {
             return CARRY_ASSIST_ERANGE;
         }
         p->ramp_off_ms = (float)value;
         p->ramp_off_ms__ticks = gs_ms_to_ticks((double)p->ramp_off_ms);
+        return CARRY_ASSIST_OK;
+    case CARRY_ASSIST_PARAM_STUCK_TOL: /* spec/carry_assist.yaml:43 */
+        if (!(value >= 0.0 && value <= 100.0)) {
+            return CARRY_ASSIST_ERANGE;
+        }
+        p->stuck_tol = (float)value;
+        return CARRY_ASSIST_OK;
+    case CARRY_ASSIST_PARAM_STUCK_MS: /* spec/carry_assist.yaml:44 */
+        if (!(value >= 100.0 && value <= 10000.0)) {
+            return CARRY_ASSIST_ERANGE;
+        }
+        p->stuck_ms = (float)value;
+        p->stuck_ms__ticks = gs_ms_to_ticks((double)p->stuck_ms);
+        return CARRY_ASSIST_OK;
+    case CARRY_ASSIST_PARAM_MOVING_MS: /* spec/carry_assist.yaml:45 */
+        if (!(value >= 100.0 && value <= 10000.0)) {
+            return CARRY_ASSIST_ERANGE;
+        }
+        p->moving_ms = (float)value;
+        p->moving_ms__ticks = gs_ms_to_ticks((double)p->moving_ms);
+        return CARRY_ASSIST_OK;
+    case CARRY_ASSIST_PARAM_RETURN_MS: /* spec/carry_assist.yaml:46 */
+        if (!(value >= 0.0 && value <= 10000.0)) {
+            return CARRY_ASSIST_ERANGE;
+        }
+        p->return_ms = (float)value;
+        p->return_ms__ticks = gs_ms_to_ticks((double)p->return_ms);
         return CARRY_ASSIST_OK;
     default:
         return CARRY_ASSIST_EUNKNOWN;
@@ -403,16 +438,16 @@ int carry_assist_set_param(carry_assist_params *p, carry_assist_param_id id, dou
 
 /* The float setter's checks by parameter id: 1 range, 2 range and a whole number (an enum index),
  * 0 none here; the bounds rounded inward to float (one table instead of a compare per case). */
-static const uint8_t gs_setf_check[20] = {2u, 1u, 1u, 1u, 1u, 1u, 1u, 1u, 1u, 1u, 1u, 1u, 2u, 2u, 1u, 1u, 1u, 2u, 1u,
-        1u};
-static const float gs_setf_lo[20] = {0.0f, 0.0f, 0.05f, 0.0f, 0.0f, 0.0f, 0.0f, 0.0f, 0.0f, 0.0f, 100.0f, 0.0f, 0.0f,
-        0.0f, 0.0f, 0.0f, 0.0f, 0.0f, 0.0f, 0.0f};
-static const float gs_setf_hi[20] = {2.0f, 40.0f, 1.0f, 1.0f, 1.0f, 1.0f, 1000.0f, 1000.0f, 2.0f, 2.0f, 10000.0f,
-        1000.0f, 1.0f, 1.0f, 500.0f, 200.0f, 500.0f, 4.0f, 500.0f, 500.0f};
+static const uint8_t gs_setf_check[24] = {2u, 1u, 1u, 1u, 1u, 1u, 1u, 1u, 1u, 1u, 1u, 1u, 2u, 2u, 1u, 1u, 1u, 2u, 1u,
+        1u, 1u, 1u, 1u, 1u};
+static const float gs_setf_lo[24] = {0.0f, 0.0f, 0.05f, 0.0f, 0.0f, 0.0f, 0.0f, 0.0f, 0.0f, 0.0f, 100.0f, 0.0f, 0.0f,
+        0.0f, 0.0f, 0.0f, 0.0f, 0.0f, 20.0f, 20.0f, 0.0f, 100.0f, 100.0f, 0.0f};
+static const float gs_setf_hi[24] = {3.0f, 40.0f, 1.0f, 1.0f, 1.0f, 1.0f, 1000.0f, 1000.0f, 2.0f, 2.0f, 10000.0f,
+        1000.0f, 1.0f, 1.0f, 500.0f, 200.0f, 500.0f, 4.0f, 500.0f, 500.0f, 100.0f, 10000.0f, 10000.0f, 10000.0f};
 
 int carry_assist_set_param_f(carry_assist_params *p, carry_assist_param_id id, float value)
 {
-    if ((uint32_t)id < 20u && gs_setf_check[id] != 0u) {
+    if ((uint32_t)id < 24u && gs_setf_check[id] != 0u) {
         if (!(value >= gs_setf_lo[id] && value <= gs_setf_hi[id])) {
             return CARRY_ASSIST_ERANGE;
         }
@@ -421,70 +456,85 @@ int carry_assist_set_param_f(carry_assist_params *p, carry_assist_param_id id, f
         }
     }
     switch (id) {
-    case CARRY_ASSIST_PARAM_FRAMEWORK: /* spec/carry_assist.yaml:19 */
+    case CARRY_ASSIST_PARAM_FRAMEWORK: /* spec/carry_assist.yaml:20 */
         p->framework = (uint8_t)value;
         return CARRY_ASSIST_OK;
-    case CARRY_ASSIST_PARAM_K_MYO: /* spec/carry_assist.yaml:20 */
+    case CARRY_ASSIST_PARAM_K_MYO: /* spec/carry_assist.yaml:21 */
         p->k_myo = value;
         return CARRY_ASSIST_OK;
-    case CARRY_ASSIST_PARAM_EMG_MAX: /* spec/carry_assist.yaml:21 */
+    case CARRY_ASSIST_PARAM_EMG_MAX: /* spec/carry_assist.yaml:22 */
         p->emg_max = value;
         return CARRY_ASSIST_OK;
-    case CARRY_ASSIST_PARAM_K_DOUBLE: /* spec/carry_assist.yaml:22 */
+    case CARRY_ASSIST_PARAM_K_DOUBLE: /* spec/carry_assist.yaml:23 */
         p->k_double = value;
         return CARRY_ASSIST_OK;
-    case CARRY_ASSIST_PARAM_K_SINGLE: /* spec/carry_assist.yaml:23 */
+    case CARRY_ASSIST_PARAM_K_SINGLE: /* spec/carry_assist.yaml:24 */
         p->k_single = value;
         return CARRY_ASSIST_OK;
-    case CARRY_ASSIST_PARAM_K_SWING: /* spec/carry_assist.yaml:24 */
+    case CARRY_ASSIST_PARAM_K_SWING: /* spec/carry_assist.yaml:25 */
         p->k_swing = value;
         return CARRY_ASSIST_OK;
-    case CARRY_ASSIST_PARAM_FSR_ON: /* spec/carry_assist.yaml:25 */
+    case CARRY_ASSIST_PARAM_FSR_ON: /* spec/carry_assist.yaml:26 */
         p->fsr_on = value;
         return CARRY_ASSIST_OK;
-    case CARRY_ASSIST_PARAM_FSR_OFF: /* spec/carry_assist.yaml:26 */
+    case CARRY_ASSIST_PARAM_FSR_OFF: /* spec/carry_assist.yaml:27 */
         p->fsr_off = value;
         return CARRY_ASSIST_OK;
-    case CARRY_ASSIST_PARAM_FSR2_ON: /* spec/carry_assist.yaml:27 */
+    case CARRY_ASSIST_PARAM_FSR2_ON: /* spec/carry_assist.yaml:28 */
         p->fsr2_on = value;
         return CARRY_ASSIST_OK;
-    case CARRY_ASSIST_PARAM_FSR2_OFF: /* spec/carry_assist.yaml:28 */
+    case CARRY_ASSIST_PARAM_FSR2_OFF: /* spec/carry_assist.yaml:29 */
         p->fsr2_off = value;
         return CARRY_ASSIST_OK;
-    case CARRY_ASSIST_PARAM_FSR2_AVG_MS: /* spec/carry_assist.yaml:29 */
+    case CARRY_ASSIST_PARAM_FSR2_AVG_MS: /* spec/carry_assist.yaml:30 */
         p->fsr2_avg_ms = value;
         p->fsr2_avg_ms__alpha = gs_alpha_f(p->fsr2_avg_ms);
         return CARRY_ASSIST_OK;
-    case CARRY_ASSIST_PARAM_FSR2_MIN: /* spec/carry_assist.yaml:30 */
+    case CARRY_ASSIST_PARAM_FSR2_MIN: /* spec/carry_assist.yaml:31 */
         p->fsr2_min = value;
         return CARRY_ASSIST_OK;
-    case CARRY_ASSIST_PARAM_HIP_SIGN: /* spec/carry_assist.yaml:31 */
+    case CARRY_ASSIST_PARAM_HIP_SIGN: /* spec/carry_assist.yaml:32 */
         p->hip_sign = (uint8_t)value;
         return CARRY_ASSIST_OK;
-    case CARRY_ASSIST_PARAM_STANCE_CROSS: /* spec/carry_assist.yaml:32 */
+    case CARRY_ASSIST_PARAM_STANCE_CROSS: /* spec/carry_assist.yaml:33 */
         p->stance_cross = (uint8_t)value;
         return CARRY_ASSIST_OK;
-    case CARRY_ASSIST_PARAM_PEAK_MIN: /* spec/carry_assist.yaml:33 */
+    case CARRY_ASSIST_PARAM_PEAK_MIN: /* spec/carry_assist.yaml:34 */
         p->peak_min = value;
         return CARRY_ASSIST_OK;
-    case CARRY_ASSIST_PARAM_HIP_LP_MS: /* spec/carry_assist.yaml:34 */
+    case CARRY_ASSIST_PARAM_HIP_LP_MS: /* spec/carry_assist.yaml:35 */
         p->hip_lp_ms = value;
         p->hip_lp_ms__alpha = gs_alpha_f(p->hip_lp_ms);
         return CARRY_ASSIST_OK;
-    case CARRY_ASSIST_PARAM_DEBOUNCE_MS: /* spec/carry_assist.yaml:35 */
+    case CARRY_ASSIST_PARAM_DEBOUNCE_MS: /* spec/carry_assist.yaml:36 */
         p->debounce_ms = value;
         p->debounce_ms__ticks = gs_ms_to_ticks_f(p->debounce_ms);
         return CARRY_ASSIST_OK;
-    case CARRY_ASSIST_PARAM_RAMP: /* spec/carry_assist.yaml:36 */
+    case CARRY_ASSIST_PARAM_RAMP: /* spec/carry_assist.yaml:37 */
         p->ramp = (uint8_t)value;
         return CARRY_ASSIST_OK;
-    case CARRY_ASSIST_PARAM_RAMP_ON_MS: /* spec/carry_assist.yaml:37 */
+    case CARRY_ASSIST_PARAM_RAMP_ON_MS: /* spec/carry_assist.yaml:38 */
         p->ramp_on_ms = value;
         p->ramp_on_ms__ticks = gs_ms_to_ticks_f(p->ramp_on_ms);
         return CARRY_ASSIST_OK;
-    case CARRY_ASSIST_PARAM_RAMP_OFF_MS: /* spec/carry_assist.yaml:38 */
+    case CARRY_ASSIST_PARAM_RAMP_OFF_MS: /* spec/carry_assist.yaml:39 */
         p->ramp_off_ms = value;
         p->ramp_off_ms__ticks = gs_ms_to_ticks_f(p->ramp_off_ms);
+        return CARRY_ASSIST_OK;
+    case CARRY_ASSIST_PARAM_STUCK_TOL: /* spec/carry_assist.yaml:43 */
+        p->stuck_tol = value;
+        return CARRY_ASSIST_OK;
+    case CARRY_ASSIST_PARAM_STUCK_MS: /* spec/carry_assist.yaml:44 */
+        p->stuck_ms = value;
+        p->stuck_ms__ticks = gs_ms_to_ticks_f(p->stuck_ms);
+        return CARRY_ASSIST_OK;
+    case CARRY_ASSIST_PARAM_MOVING_MS: /* spec/carry_assist.yaml:45 */
+        p->moving_ms = value;
+        p->moving_ms__ticks = gs_ms_to_ticks_f(p->moving_ms);
+        return CARRY_ASSIST_OK;
+    case CARRY_ASSIST_PARAM_RETURN_MS: /* spec/carry_assist.yaml:46 */
+        p->return_ms = value;
+        p->return_ms__ticks = gs_ms_to_ticks_f(p->return_ms);
         return CARRY_ASSIST_OK;
     default:
         return CARRY_ASSIST_EUNKNOWN;
@@ -500,12 +550,26 @@ void carry_assist_init(carry_assist_state *s)
     s->prev_hv_l = 0.0f;
     s->prev2_hv_l = 0.0f;
     s->prev2_hv_r = 0.0f;
+    s->prev_moving_l = 0.0f;
+    s->prev_moving_r = 0.0f;
+    s->prev_back_l = 0.0f;
+    s->prev_front_l = 0.0f;
+    s->prev_back_r = 0.0f;
+    s->prev_front_r = 0.0f;
     s->lp_mean2_l = 0.0f;
     s->lp_mean2_l_1 = 0.0f;
     s->lp_mean2_r = 0.0f;
     s->lp_mean2_r_3 = 0.0f;
     s->lp_hv_l = 0.0f;
     s->lp_hv_r = 0.0f;
+    s->held_moving_l = 0u;
+    s->held_moving_r = 0u;
+    s->held_stuck_l = 0u;
+    s->held_stuck_l_3 = 0u;
+    s->held_stuck_r = 0u;
+    s->held_stuck_r_5 = 0u;
+    s->held_insole_back_l = 0u;
+    s->held_insole_back_r = 0u;
     s->ramp_k_l.y = 0.0f;
     s->ramp_k_l.start = 0.0f;
     s->ramp_k_l.target = 0.0f;
@@ -516,10 +580,36 @@ void carry_assist_init(carry_assist_state *s)
     s->ramp_k_r.target = 0.0f;
     s->ramp_k_r.k = 0u;
     s->ramp_k_r.n = 0u;
+    s->src_l = CARRY_ASSIST_SRC_L_FEET;
+    s->src_r = CARRY_ASSIST_SRC_R_FEET;
     s->leg_l = CARRY_ASSIST_LEG_L_STANCE;
     s->leg_r = CARRY_ASSIST_LEG_R_STANCE;
     s->gait = CARRY_ASSIST_GAIT_DISABLED;
     s->started__ = false;
+}
+
+const char *carry_assist_src_l_state_name(uint8_t state)
+{
+    switch (state) {
+    case CARRY_ASSIST_SRC_L_FEET:
+        return "feet";
+    case CARRY_ASSIST_SRC_L_HIPS:
+        return "hips";
+    default:
+        return "?";
+    }
+}
+
+const char *carry_assist_src_r_state_name(uint8_t state)
+{
+    switch (state) {
+    case CARRY_ASSIST_SRC_R_FEET:
+        return "feet";
+    case CARRY_ASSIST_SRC_R_HIPS:
+        return "hips";
+    default:
+        return "?";
+    }
 }
 
 const char *carry_assist_leg_l_state_name(uint8_t state)
@@ -564,242 +654,361 @@ const char *carry_assist_gait_state_name(uint8_t state)
     }
 }
 
-/* input fsr_l valid: fresh, finite and within range, spec/carry_assist.yaml:11 */
-static inline bool gs_valid_fsr_l(const carry_assist_inputs *in)
-{
-    return in->fsr_l_age_ms <= 30u && gs_all_in(in->fsr_l, 8u, 0.0f, 3000.0f);
-}
-
-/* input fsr_r valid: fresh, finite and within range, spec/carry_assist.yaml:12 */
-static inline bool gs_valid_fsr_r(const carry_assist_inputs *in)
-{
-    return in->fsr_r_age_ms <= 30u && gs_all_in(in->fsr_r, 8u, 0.0f, 3000.0f);
-}
-
-/* input hip_vel_l valid: fresh, finite and within range, spec/carry_assist.yaml:13 */
-static inline bool gs_valid_hip_vel_l(const carry_assist_inputs *in)
-{
-    return in->hip_vel_l_age_ms <= 30u && in->hip_vel_l >= -1000.0f && in->hip_vel_l <= 1000.0f;
-}
-
-/* input hip_vel_r valid: fresh, finite and within range, spec/carry_assist.yaml:14 */
-static inline bool gs_valid_hip_vel_r(const carry_assist_inputs *in)
-{
-    return in->hip_vel_r_age_ms <= 30u && in->hip_vel_r >= -1000.0f && in->hip_vel_r <= 1000.0f;
-}
-
-/* input emg valid: fresh, finite and within range, spec/carry_assist.yaml:15 */
+/* input emg valid: fresh, finite and within range, spec/carry_assist.yaml:16 */
 static inline bool gs_valid_emg(const carry_assist_inputs *in)
 {
     return in->emg_age_ms <= 100u && in->emg >= 0.0f && in->emg <= 1.0f;
 }
 
-/* input enable valid: fresh, finite and within range, spec/carry_assist.yaml:16 */
+/* input enable valid: fresh, finite and within range, spec/carry_assist.yaml:17 */
 static inline bool gs_valid_enable(const carry_assist_inputs *in)
 {
     return in->enable_age_ms <= 100u;
 }
 
-/* signal back_l, spec/carry_assist.yaml:47 */
-static inline float gs_sig_back_l(const carry_assist_inputs *in, bool sig__fs2)
-{
-    return sig__fs2 ? in->fsr_l[0] : in->fsr_l[0] + in->fsr_l[1] + in->fsr_l[2] + in->fsr_l[3];
-}
-
-/* signal front_l, spec/carry_assist.yaml:48 */
-static inline float gs_sig_front_l(const carry_assist_inputs *in, bool sig__fs2)
-{
-    return sig__fs2 ? in->fsr_l[6] : in->fsr_l[4] + in->fsr_l[5] + in->fsr_l[6] + in->fsr_l[7];
-}
-
-/* signal back_r, spec/carry_assist.yaml:49 */
-static inline float gs_sig_back_r(const carry_assist_inputs *in, bool sig__fs2)
-{
-    return sig__fs2 ? in->fsr_r[0] : in->fsr_r[0] + in->fsr_r[1] + in->fsr_r[2] + in->fsr_r[3];
-}
-
-/* signal front_r, spec/carry_assist.yaml:50 */
-static inline float gs_sig_front_r(const carry_assist_inputs *in, bool sig__fs2)
-{
-    return sig__fs2 ? in->fsr_r[6] : in->fsr_r[4] + in->fsr_r[5] + in->fsr_r[6] + in->fsr_r[7];
-}
-
-/* signal mean2_l, spec/carry_assist.yaml:54 */
+/* signal mean2_l, spec/carry_assist.yaml:62 */
 static inline float gs_sig_mean2_l(float lp_mean2_l_1)
 {
     return lp_mean2_l_1;
 }
 
-/* signal mean2_r, spec/carry_assist.yaml:55 */
+/* signal mean2_r, spec/carry_assist.yaml:63 */
 static inline float gs_sig_mean2_r(float lp_mean2_r_3)
 {
     return lp_mean2_r_3;
 }
 
-/* signal f_on_l, spec/carry_assist.yaml:56 */
+/* signal f_on_l, spec/carry_assist.yaml:64 */
 static inline float gs_sig_f_on_l(const carry_assist_params *p, float lp_mean2_l_1, bool sig__fs2)
 {
     return sig__fs2 ? gs_max(p->fsr2_on * gs_sig_mean2_l(lp_mean2_l_1), p->fsr2_min) : p->fsr_on;
 }
 
-/* signal f_off_l, spec/carry_assist.yaml:57 */
+/* signal f_off_l, spec/carry_assist.yaml:65 */
 static inline float gs_sig_f_off_l(const carry_assist_params *p, float lp_mean2_l_1, bool sig__fs2)
 {
     return sig__fs2 ? gs_max(p->fsr2_off * gs_sig_mean2_l(lp_mean2_l_1), p->fsr2_min) : p->fsr_off;
 }
 
-/* signal f_on_r, spec/carry_assist.yaml:58 */
+/* signal f_on_r, spec/carry_assist.yaml:66 */
 static inline float gs_sig_f_on_r(const carry_assist_params *p, float lp_mean2_r_3, bool sig__fs2)
 {
     return sig__fs2 ? gs_max(p->fsr2_on * gs_sig_mean2_r(lp_mean2_r_3), p->fsr2_min) : p->fsr_on;
 }
 
-/* signal f_off_r, spec/carry_assist.yaml:59 */
+/* signal f_off_r, spec/carry_assist.yaml:67 */
 static inline float gs_sig_f_off_r(const carry_assist_params *p, float lp_mean2_r_3, bool sig__fs2)
 {
     return sig__fs2 ? gs_max(p->fsr2_off * gs_sig_mean2_r(lp_mean2_r_3), p->fsr2_min) : p->fsr_off;
 }
 
-/* signal load_l, spec/carry_assist.yaml:64 */
-static inline bool gs_sig_load_l(const carry_assist_inputs *in, const carry_assist_params *p, float lp_mean2_l_1,
-          bool sig__fs2)
+/* signal load_l, spec/carry_assist.yaml:72 */
+static inline bool gs_sig_load_l(const carry_assist_params *p, float lp_mean2_l_1, float sig__back_l,
+          float sig__front_l, bool sig__fs2)
 {
-    return gs_sig_back_l(in, sig__fs2) > gs_sig_f_on_l(p, lp_mean2_l_1, sig__fs2) || gs_sig_front_l(in, sig__fs2)
+    return sig__back_l > gs_sig_f_on_l(p, lp_mean2_l_1, sig__fs2) || sig__front_l
             > gs_sig_f_on_l(p, lp_mean2_l_1, sig__fs2);
 }
 
-/* signal unload_l, spec/carry_assist.yaml:65 */
-static inline bool gs_sig_unload_l(const carry_assist_inputs *in, const carry_assist_params *p, float lp_mean2_l_1,
-          bool sig__fs2)
+/* signal unload_l, spec/carry_assist.yaml:73 */
+static inline bool gs_sig_unload_l(const carry_assist_params *p, float lp_mean2_l_1, float sig__back_l,
+          float sig__front_l, bool sig__fs2)
 {
-    return gs_sig_back_l(in, sig__fs2) + gs_sig_front_l(in, sig__fs2) < gs_sig_f_off_l(p, lp_mean2_l_1, sig__fs2);
+    return sig__back_l + sig__front_l < gs_sig_f_off_l(p, lp_mean2_l_1, sig__fs2);
 }
 
-/* signal load_r, spec/carry_assist.yaml:66 */
-static inline bool gs_sig_load_r(const carry_assist_inputs *in, const carry_assist_params *p, float lp_mean2_r_3,
-          bool sig__fs2)
+/* signal load_r, spec/carry_assist.yaml:74 */
+static inline bool gs_sig_load_r(const carry_assist_params *p, float lp_mean2_r_3, float sig__back_r,
+          float sig__front_r, bool sig__fs2)
 {
-    return gs_sig_back_r(in, sig__fs2) > gs_sig_f_on_r(p, lp_mean2_r_3, sig__fs2) || gs_sig_front_r(in, sig__fs2)
+    return sig__back_r > gs_sig_f_on_r(p, lp_mean2_r_3, sig__fs2) || sig__front_r
             > gs_sig_f_on_r(p, lp_mean2_r_3, sig__fs2);
 }
 
-/* signal unload_r, spec/carry_assist.yaml:67 */
-static inline bool gs_sig_unload_r(const carry_assist_inputs *in, const carry_assist_params *p, float lp_mean2_r_3,
-          bool sig__fs2)
+/* signal unload_r, spec/carry_assist.yaml:75 */
+static inline bool gs_sig_unload_r(const carry_assist_params *p, float lp_mean2_r_3, float sig__back_r,
+          float sig__front_r, bool sig__fs2)
 {
-    return gs_sig_back_r(in, sig__fs2) + gs_sig_front_r(in, sig__fs2) < gs_sig_f_off_r(p, lp_mean2_r_3, sig__fs2);
+    return sig__back_r + sig__front_r < gs_sig_f_off_r(p, lp_mean2_r_3, sig__fs2);
 }
 
-/* signal cross_l, spec/carry_assist.yaml:73 */
+/* signal cross_l, spec/carry_assist.yaml:81 */
 static inline bool gs_sig_cross_l(const carry_assist_params *p, float prev_hv_r, float sig__hv_r)
 {
     return p->stance_cross == CARRY_ASSIST_STANCE_CROSS_UPWARD ? prev_hv_r < 0.0f && sig__hv_r >= 0.0f : prev_hv_r
             > 0.0f && sig__hv_r <= 0.0f;
 }
 
-/* signal cross_r, spec/carry_assist.yaml:74 */
+/* signal cross_r, spec/carry_assist.yaml:82 */
 static inline bool gs_sig_cross_r(const carry_assist_params *p, float prev_hv_l, float sig__hv_l)
 {
     return p->stance_cross == CARRY_ASSIST_STANCE_CROSS_UPWARD ? prev_hv_l < 0.0f && sig__hv_l >= 0.0f : prev_hv_l
             > 0.0f && sig__hv_l <= 0.0f;
 }
 
-/* signal peak_l, spec/carry_assist.yaml:76 */
+/* signal peak_l, spec/carry_assist.yaml:84 */
 static inline bool gs_sig_peak_l(const carry_assist_params *p, float prev2_hv_l, float prev_hv_l, float sig__hv_l)
 {
     return prev_hv_l >= p->peak_min && prev_hv_l > prev2_hv_l && sig__hv_l <= prev_hv_l;
 }
 
-/* signal peak_r, spec/carry_assist.yaml:77 */
+/* signal peak_r, spec/carry_assist.yaml:85 */
 static inline bool gs_sig_peak_r(const carry_assist_params *p, float prev2_hv_r, float prev_hv_r, float sig__hv_r)
 {
     return prev_hv_r >= p->peak_min && prev_hv_r > prev2_hv_r && sig__hv_r <= prev_hv_r;
 }
 
-/* signal feet_ok, spec/carry_assist.yaml:78 */
-static inline bool gs_sig_feet_ok(const carry_assist_inputs *in)
+/* signal feet_ok, spec/carry_assist.yaml:86 */
+static inline bool gs_sig_feet_ok(bool ok__fsr_l, bool ok__fsr_r)
 {
-    return gs_valid_fsr_l(in) && gs_valid_fsr_r(in);
+    return ok__fsr_l && ok__fsr_r;
 }
 
-/* signal hips_ok, spec/carry_assist.yaml:79 */
-static inline bool gs_sig_hips_ok(const carry_assist_inputs *in)
+/* signal insole_back_l, spec/carry_assist.yaml:97 */
+static inline bool gs_sig_insole_back_l(bool held_insole_back_l)
 {
-    return gs_valid_hip_vel_l(in) && gs_valid_hip_vel_r(in);
+    return held_insole_back_l;
 }
 
-/* signal sensors_ok, spec/carry_assist.yaml:80: the inputs the chosen framework needs are fresh, finite and in range */
-static inline bool gs_sig_sensors_ok(const carry_assist_inputs *in, bool sig__av)
+/* signal insole_back_r, spec/carry_assist.yaml:98 */
+static inline bool gs_sig_insole_back_r(bool held_insole_back_r)
 {
-    return gs_valid_emg(in) && gs_valid_enable(in) && (sig__av ? gs_sig_hips_ok(in) : gs_sig_feet_ok(in));
+    return held_insole_back_r;
+}
+
+/* signal sensors_ok, spec/carry_assist.yaml:99: the inputs the chosen framework needs are fresh, finite and in range
+ * (auto: each leg has its insole or the hips)
+ */
+static inline bool gs_sig_sensors_ok(const carry_assist_inputs *in, bool ok__fsr_l, bool ok__fsr_r, bool sig__av,
+          bool sig__fallback, bool sig__hips_ok, bool sig__insole_ok_l, bool sig__insole_ok_r)
+{
+    return gs_valid_emg(in) && gs_valid_enable(in)
+            && (sig__av ? sig__hips_ok : sig__fallback ? (sig__insole_ok_l || sig__hips_ok)
+                      && (sig__insole_ok_r || sig__hips_ok) : gs_sig_feet_ok(ok__fsr_l, ok__fsr_r));
 }
 
 void carry_assist_step(carry_assist_state *s, const carry_assist_params *p, const carry_assist_inputs *in,
           carry_assist_outputs *out)
 {
     const bool first = !s->started__;
+    /* inputs: fresh (age within the deadline), finite and within range */
+    /* spec/carry_assist.yaml:12 */
+    const bool ok__fsr_l = in->fsr_l_age_ms <= 30u && gs_all_in(in->fsr_l, 8u, 0.0f, 3000.0f);
+    /* spec/carry_assist.yaml:13 */
+    const bool ok__fsr_r = in->fsr_r_age_ms <= 30u && gs_all_in(in->fsr_r, 8u, 0.0f, 3000.0f);
+    /* spec/carry_assist.yaml:14 */
+    const bool ok__hip_vel_l = in->hip_vel_l_age_ms <= 30u && in->hip_vel_l >= -1000.0f && in->hip_vel_l <= 1000.0f;
+    /* spec/carry_assist.yaml:15 */
+    const bool ok__hip_vel_r = in->hip_vel_r_age_ms <= 30u && in->hip_vel_r >= -1000.0f && in->hip_vel_r <= 1000.0f;
     /* signals, in declared order */
-    const bool sig__fs2 = p->framework == CARRY_ASSIST_FRAMEWORK_FOOT_SENSORS_2; /* spec/carry_assist.yaml:45 */
-    const bool sig__av = p->framework == CARRY_ASSIST_FRAMEWORK_ACTUATORS_VELOCITY; /* spec/carry_assist.yaml:46 */
-    /* signal back_l, spec/carry_assist.yaml:47: gs_sig_back_l(), evaluated where machine leg_l needs it */
-    /* signal front_l, spec/carry_assist.yaml:48: gs_sig_front_l(), evaluated where machine leg_l needs it */
-    /* signal back_r, spec/carry_assist.yaml:49: gs_sig_back_r(), evaluated where machine leg_r needs it */
-    /* signal front_r, spec/carry_assist.yaml:50: gs_sig_front_r(), evaluated where machine leg_r needs it */
-    const float lp_mean2_l__in = in->fsr_l[0] + in->fsr_l[6]; /* lowpass(), spec/carry_assist.yaml:54 */
+    const bool sig__fs2 = p->framework == CARRY_ASSIST_FRAMEWORK_FOOT_SENSORS_2; /* spec/carry_assist.yaml:53 */
+    const bool sig__av = p->framework == CARRY_ASSIST_FRAMEWORK_ACTUATORS_VELOCITY; /* spec/carry_assist.yaml:54 */
+    /* spec/carry_assist.yaml:55 */
+    const float sig__back_l = sig__fs2 ? in->fsr_l[0] : in->fsr_l[0] + in->fsr_l[1] + in->fsr_l[2] + in->fsr_l[3];
+    /* spec/carry_assist.yaml:56 */
+    const float sig__front_l = sig__fs2 ? in->fsr_l[6] : in->fsr_l[4] + in->fsr_l[5] + in->fsr_l[6] + in->fsr_l[7];
+    /* spec/carry_assist.yaml:57 */
+    const float sig__back_r = sig__fs2 ? in->fsr_r[0] : in->fsr_r[0] + in->fsr_r[1] + in->fsr_r[2] + in->fsr_r[3];
+    /* spec/carry_assist.yaml:58 */
+    const float sig__front_r = sig__fs2 ? in->fsr_r[6] : in->fsr_r[4] + in->fsr_r[5] + in->fsr_r[6] + in->fsr_r[7];
+    const float lp_mean2_l__in = in->fsr_l[0] + in->fsr_l[6]; /* lowpass(), spec/carry_assist.yaml:62 */
     const float lp_mean2_l = (first || !gs_is_finite(s->lp_mean2_l)) ? lp_mean2_l__in
         : s->lp_mean2_l + p->fsr2_avg_ms__alpha * (lp_mean2_l__in - s->lp_mean2_l);
     s->lp_mean2_l = lp_mean2_l;
-    const float lp_mean2_l_1__in = lp_mean2_l; /* lowpass(), spec/carry_assist.yaml:54 */
+    const float lp_mean2_l_1__in = lp_mean2_l; /* lowpass(), spec/carry_assist.yaml:62 */
     const float lp_mean2_l_1 = (first || !gs_is_finite(s->lp_mean2_l_1)) ? lp_mean2_l_1__in
         : s->lp_mean2_l_1 + p->fsr2_avg_ms__alpha * (lp_mean2_l_1__in - s->lp_mean2_l_1);
     s->lp_mean2_l_1 = lp_mean2_l_1;
-    /* signal mean2_l, spec/carry_assist.yaml:54: gs_sig_mean2_l(), evaluated where machine leg_l needs it */
-    const float lp_mean2_r__in = in->fsr_r[0] + in->fsr_r[6]; /* lowpass(), spec/carry_assist.yaml:55 */
+    /* signal mean2_l, spec/carry_assist.yaml:62: gs_sig_mean2_l(), evaluated where machine leg_l needs it */
+    const float lp_mean2_r__in = in->fsr_r[0] + in->fsr_r[6]; /* lowpass(), spec/carry_assist.yaml:63 */
     const float lp_mean2_r = (first || !gs_is_finite(s->lp_mean2_r)) ? lp_mean2_r__in
         : s->lp_mean2_r + p->fsr2_avg_ms__alpha * (lp_mean2_r__in - s->lp_mean2_r);
     s->lp_mean2_r = lp_mean2_r;
-    const float lp_mean2_r_3__in = lp_mean2_r; /* lowpass(), spec/carry_assist.yaml:55 */
+    const float lp_mean2_r_3__in = lp_mean2_r; /* lowpass(), spec/carry_assist.yaml:63 */
     const float lp_mean2_r_3 = (first || !gs_is_finite(s->lp_mean2_r_3)) ? lp_mean2_r_3__in
         : s->lp_mean2_r_3 + p->fsr2_avg_ms__alpha * (lp_mean2_r_3__in - s->lp_mean2_r_3);
     s->lp_mean2_r_3 = lp_mean2_r_3;
-    /* signal mean2_r, spec/carry_assist.yaml:55: gs_sig_mean2_r(), evaluated where machine leg_r needs it */
-    /* signal f_on_l, spec/carry_assist.yaml:56: gs_sig_f_on_l(), evaluated where machine leg_l needs it */
-    /* signal f_off_l, spec/carry_assist.yaml:57: gs_sig_f_off_l(), evaluated where machine leg_l needs it */
-    /* signal f_on_r, spec/carry_assist.yaml:58: gs_sig_f_on_r(), evaluated where machine leg_r needs it */
-    /* signal f_off_r, spec/carry_assist.yaml:59: gs_sig_f_off_r(), evaluated where machine leg_r needs it */
-    /* signal load_l, spec/carry_assist.yaml:64: gs_sig_load_l(), evaluated where machine leg_l needs it */
-    /* signal unload_l, spec/carry_assist.yaml:65: gs_sig_unload_l(), evaluated where machine leg_l needs it */
-    /* signal load_r, spec/carry_assist.yaml:66: gs_sig_load_r(), evaluated where machine leg_r needs it */
-    /* signal unload_r, spec/carry_assist.yaml:67: gs_sig_unload_r(), evaluated where machine leg_r needs it */
-    /* spec/carry_assist.yaml:69 */
+    /* signal mean2_r, spec/carry_assist.yaml:63: gs_sig_mean2_r(), evaluated where machine leg_r needs it */
+    /* signal f_on_l, spec/carry_assist.yaml:64: gs_sig_f_on_l(), evaluated where machine leg_l needs it */
+    /* signal f_off_l, spec/carry_assist.yaml:65: gs_sig_f_off_l(), evaluated where machine leg_l needs it */
+    /* signal f_on_r, spec/carry_assist.yaml:66: gs_sig_f_on_r(), evaluated where machine leg_r needs it */
+    /* signal f_off_r, spec/carry_assist.yaml:67: gs_sig_f_off_r(), evaluated where machine leg_r needs it */
+    /* signal load_l, spec/carry_assist.yaml:72: gs_sig_load_l(), evaluated where machine leg_l needs it */
+    /* signal unload_l, spec/carry_assist.yaml:73: gs_sig_unload_l(), evaluated where machine leg_l needs it */
+    /* signal load_r, spec/carry_assist.yaml:74: gs_sig_load_r(), evaluated where machine leg_r needs it */
+    /* signal unload_r, spec/carry_assist.yaml:75: gs_sig_unload_r(), evaluated where machine leg_r needs it */
+    /* spec/carry_assist.yaml:77 */
     const float sig__sgn = p->hip_sign == CARRY_ASSIST_HIP_SIGN_FLEXION_POSITIVE ? 1.0f : -1.0f;
-    const float lp_hv_l__in = sig__sgn * in->hip_vel_l; /* lowpass(), spec/carry_assist.yaml:70 */
+    const float lp_hv_l__in = sig__sgn * in->hip_vel_l; /* lowpass(), spec/carry_assist.yaml:78 */
     const float lp_hv_l = (first || !gs_is_finite(s->lp_hv_l)) ? lp_hv_l__in
         : s->lp_hv_l + p->hip_lp_ms__alpha * (lp_hv_l__in - s->lp_hv_l);
     s->lp_hv_l = lp_hv_l;
-    const float sig__hv_l = lp_hv_l; /* spec/carry_assist.yaml:70 */
-    const float lp_hv_r__in = sig__sgn * in->hip_vel_r; /* lowpass(), spec/carry_assist.yaml:71 */
+    const float sig__hv_l = lp_hv_l; /* spec/carry_assist.yaml:78 */
+    const float lp_hv_r__in = sig__sgn * in->hip_vel_r; /* lowpass(), spec/carry_assist.yaml:79 */
     const float lp_hv_r = (first || !gs_is_finite(s->lp_hv_r)) ? lp_hv_r__in
         : s->lp_hv_r + p->hip_lp_ms__alpha * (lp_hv_r__in - s->lp_hv_r);
     s->lp_hv_r = lp_hv_r;
-    const float sig__hv_r = lp_hv_r; /* spec/carry_assist.yaml:71 */
-    const float prev_hv_r = first ? sig__hv_r : s->prev_hv_r; /* prev(), spec/carry_assist.yaml:73 */
+    const float sig__hv_r = lp_hv_r; /* spec/carry_assist.yaml:79 */
+    const float prev_hv_r = first ? sig__hv_r : s->prev_hv_r; /* prev(), spec/carry_assist.yaml:81 */
     s->prev_hv_r = sig__hv_r;
-    /* signal cross_l, spec/carry_assist.yaml:73: gs_sig_cross_l(), evaluated where machine leg_l needs it */
-    const float prev_hv_l = first ? sig__hv_l : s->prev_hv_l; /* prev(), spec/carry_assist.yaml:74 */
+    /* signal cross_l, spec/carry_assist.yaml:81: gs_sig_cross_l(), evaluated where machine leg_l needs it */
+    const float prev_hv_l = first ? sig__hv_l : s->prev_hv_l; /* prev(), spec/carry_assist.yaml:82 */
     s->prev_hv_l = sig__hv_l;
-    /* signal cross_r, spec/carry_assist.yaml:74: gs_sig_cross_r(), evaluated where machine leg_r needs it */
-    const float prev2_hv_l = first ? prev_hv_l : s->prev2_hv_l; /* prev(), spec/carry_assist.yaml:76 */
+    /* signal cross_r, spec/carry_assist.yaml:82: gs_sig_cross_r(), evaluated where machine leg_r needs it */
+    const float prev2_hv_l = first ? prev_hv_l : s->prev2_hv_l; /* prev(), spec/carry_assist.yaml:84 */
     s->prev2_hv_l = prev_hv_l;
-    /* signal peak_l, spec/carry_assist.yaml:76: gs_sig_peak_l(), evaluated where machine leg_l needs it */
-    const float prev2_hv_r = first ? prev_hv_r : s->prev2_hv_r; /* prev(), spec/carry_assist.yaml:77 */
+    /* signal peak_l, spec/carry_assist.yaml:84: gs_sig_peak_l(), evaluated where machine leg_l needs it */
+    const float prev2_hv_r = first ? prev_hv_r : s->prev2_hv_r; /* prev(), spec/carry_assist.yaml:85 */
     s->prev2_hv_r = prev_hv_r;
-    /* signal peak_r, spec/carry_assist.yaml:77: gs_sig_peak_r(), evaluated where machine leg_r needs it */
-    /* signal feet_ok, spec/carry_assist.yaml:78: gs_sig_feet_ok(), evaluated where machine gait needs it */
-    /* signal hips_ok, spec/carry_assist.yaml:79: gs_sig_hips_ok(), evaluated where machine gait needs it */
-    /* signal sensors_ok, spec/carry_assist.yaml:80: gs_sig_sensors_ok(), evaluated where machine gait needs it */
-    /* signal tau_exo, spec/carry_assist.yaml:81: computed below, only where outputs tau_l, tau_r need it */
-    /* machine leg_l, spec/carry_assist.yaml:84 */
+    /* signal peak_r, spec/carry_assist.yaml:85: gs_sig_peak_r(), evaluated where machine leg_r needs it */
+    /* signal feet_ok, spec/carry_assist.yaml:86: gs_sig_feet_ok(), evaluated where machine gait needs it */
+    const bool sig__hips_ok = ok__hip_vel_l && ok__hip_vel_r; /* spec/carry_assist.yaml:87 */
+    const bool sig__fallback = p->framework == CARRY_ASSIST_FRAMEWORK_AUTO; /* spec/carry_assist.yaml:90 */
+    const float prev_moving_l__in = sig__back_l + sig__front_l;
+    const float prev_moving_l = first ? prev_moving_l__in : s->prev_moving_l; /* prev(), spec/carry_assist.yaml:91 */
+    s->prev_moving_l = prev_moving_l__in;
+    /* held(), spec/carry_assist.yaml:91: ticks its condition has been true in a row, saturating */
+    if (gs_abs(sig__back_l + sig__front_l - prev_moving_l) <= p->stuck_tol) {
+        if (s->held_moving_l < UINT32_MAX) {
+            s->held_moving_l++;
+        }
+    } else {
+        s->held_moving_l = 0u;
+    }
+    const bool held_moving_l = s->held_moving_l > p->moving_ms__ticks;
+    const bool sig__moving_l = !held_moving_l; /* spec/carry_assist.yaml:91 */
+    const float prev_moving_r__in = sig__back_r + sig__front_r;
+    const float prev_moving_r = first ? prev_moving_r__in : s->prev_moving_r; /* prev(), spec/carry_assist.yaml:92 */
+    s->prev_moving_r = prev_moving_r__in;
+    /* held(), spec/carry_assist.yaml:92: ticks its condition has been true in a row, saturating */
+    if (gs_abs(sig__back_r + sig__front_r - prev_moving_r) <= p->stuck_tol) {
+        if (s->held_moving_r < UINT32_MAX) {
+            s->held_moving_r++;
+        }
+    } else {
+        s->held_moving_r = 0u;
+    }
+    const bool held_moving_r = s->held_moving_r > p->moving_ms__ticks;
+    const bool sig__moving_r = !held_moving_r; /* spec/carry_assist.yaml:92 */
+    const float prev_back_l = first ? sig__back_l : s->prev_back_l; /* prev(), spec/carry_assist.yaml:93 */
+    s->prev_back_l = sig__back_l;
+    /* held(), spec/carry_assist.yaml:93: ticks its condition has been true in a row, saturating */
+    if (gs_abs(sig__back_l - prev_back_l) <= p->stuck_tol && sig__moving_r) {
+        if (s->held_stuck_l < UINT32_MAX) {
+            s->held_stuck_l++;
+        }
+    } else {
+        s->held_stuck_l = 0u;
+    }
+    const bool held_stuck_l = s->held_stuck_l > p->stuck_ms__ticks;
+    const float prev_front_l = first ? sig__front_l : s->prev_front_l; /* prev(), spec/carry_assist.yaml:93 */
+    s->prev_front_l = sig__front_l;
+    /* held(), spec/carry_assist.yaml:93: ticks its condition has been true in a row, saturating */
+    if (gs_abs(sig__front_l - prev_front_l) <= p->stuck_tol && sig__moving_r) {
+        if (s->held_stuck_l_3 < UINT32_MAX) {
+            s->held_stuck_l_3++;
+        }
+    } else {
+        s->held_stuck_l_3 = 0u;
+    }
+    const bool held_stuck_l_3 = s->held_stuck_l_3 > p->stuck_ms__ticks;
+    const bool sig__stuck_l = held_stuck_l || held_stuck_l_3; /* spec/carry_assist.yaml:93 */
+    const float prev_back_r = first ? sig__back_r : s->prev_back_r; /* prev(), spec/carry_assist.yaml:94 */
+    s->prev_back_r = sig__back_r;
+    /* held(), spec/carry_assist.yaml:94: ticks its condition has been true in a row, saturating */
+    if (gs_abs(sig__back_r - prev_back_r) <= p->stuck_tol && sig__moving_l) {
+        if (s->held_stuck_r < UINT32_MAX) {
+            s->held_stuck_r++;
+        }
+    } else {
+        s->held_stuck_r = 0u;
+    }
+    const bool held_stuck_r = s->held_stuck_r > p->stuck_ms__ticks;
+    const float prev_front_r = first ? sig__front_r : s->prev_front_r; /* prev(), spec/carry_assist.yaml:94 */
+    s->prev_front_r = sig__front_r;
+    /* held(), spec/carry_assist.yaml:94: ticks its condition has been true in a row, saturating */
+    if (gs_abs(sig__front_r - prev_front_r) <= p->stuck_tol && sig__moving_l) {
+        if (s->held_stuck_r_5 < UINT32_MAX) {
+            s->held_stuck_r_5++;
+        }
+    } else {
+        s->held_stuck_r_5 = 0u;
+    }
+    const bool held_stuck_r_5 = s->held_stuck_r_5 > p->stuck_ms__ticks;
+    const bool sig__stuck_r = held_stuck_r || held_stuck_r_5; /* spec/carry_assist.yaml:94 */
+    const bool sig__insole_ok_l = ok__fsr_l && !sig__stuck_l; /* spec/carry_assist.yaml:95 */
+    const bool sig__insole_ok_r = ok__fsr_r && !sig__stuck_r; /* spec/carry_assist.yaml:96 */
+    /* held(), spec/carry_assist.yaml:97: ticks its condition has been true in a row, saturating */
+    if (sig__insole_ok_l) {
+        if (s->held_insole_back_l < UINT32_MAX) {
+            s->held_insole_back_l++;
+        }
+    } else {
+        s->held_insole_back_l = 0u;
+    }
+    const bool held_insole_back_l = s->held_insole_back_l > p->return_ms__ticks;
+    /* signal insole_back_l, spec/carry_assist.yaml:97: gs_sig_insole_back_l(), evaluated where machine src_l needs
+     * it
+     */
+    /* held(), spec/carry_assist.yaml:98: ticks its condition has been true in a row, saturating */
+    if (sig__insole_ok_r) {
+        if (s->held_insole_back_r < UINT32_MAX) {
+            s->held_insole_back_r++;
+        }
+    } else {
+        s->held_insole_back_r = 0u;
+    }
+    const bool held_insole_back_r = s->held_insole_back_r > p->return_ms__ticks;
+    /* signal insole_back_r, spec/carry_assist.yaml:98: gs_sig_insole_back_r(), evaluated where machine src_r needs
+     * it
+     */
+    /* signal sensors_ok, spec/carry_assist.yaml:99: gs_sig_sensors_ok(), evaluated where machine gait needs it */
+    /* signal tau_exo, spec/carry_assist.yaml:100: computed below, only where outputs tau_l, tau_r need it */
+    /* machine src_l, spec/carry_assist.yaml:106 */
+    uint8_t st__src_l = s->src_l;
+    switch (st__src_l) {
+    case CARRY_ASSIST_SRC_L_FEET:
+        if (sig__fallback && !sig__insole_ok_l && sig__hips_ok) {
+            /* -> hips, spec/carry_assist.yaml:111: fallback and not insole_ok_l and hips_ok */
+            st__src_l = CARRY_ASSIST_SRC_L_HIPS;
+            s->src_l = st__src_l;
+        }
+        break;
+    case CARRY_ASSIST_SRC_L_HIPS:
+        if (!sig__fallback || (sig__insole_ok_l && !sig__hips_ok) || gs_sig_insole_back_l(held_insole_back_l)) {
+            /* -> feet, spec/carry_assist.yaml:112: not fallback or insole_back_l or (insole_ok_l and not hips_ok) */
+            st__src_l = CARRY_ASSIST_SRC_L_FEET;
+            s->src_l = st__src_l;
+        }
+        break;
+    default: /* defensive: not a state of src_l; enter feet */
+        st__src_l = CARRY_ASSIST_SRC_L_FEET;
+        s->src_l = st__src_l;
+        break;
+    }
+    /* machine src_r, spec/carry_assist.yaml:113 */
+    uint8_t st__src_r = s->src_r;
+    switch (st__src_r) {
+    case CARRY_ASSIST_SRC_R_FEET:
+        if (sig__fallback && !sig__insole_ok_r && sig__hips_ok) {
+            /* -> hips, spec/carry_assist.yaml:118: fallback and not insole_ok_r and hips_ok */
+            st__src_r = CARRY_ASSIST_SRC_R_HIPS;
+            s->src_r = st__src_r;
+        }
+        break;
+    case CARRY_ASSIST_SRC_R_HIPS:
+        if (!sig__fallback || (sig__insole_ok_r && !sig__hips_ok) || gs_sig_insole_back_r(held_insole_back_r)) {
+            /* -> feet, spec/carry_assist.yaml:119: not fallback or insole_back_r or (insole_ok_r and not hips_ok) */
+            st__src_r = CARRY_ASSIST_SRC_R_FEET;
+            s->src_r = st__src_r;
+        }
+        break;
+    default: /* defensive: not a state of src_r; enter feet */
+        st__src_r = CARRY_ASSIST_SRC_R_FEET;
+        s->src_r = st__src_r;
+        break;
+    }
+    /* machine leg_l, spec/carry_assist.yaml:120 */
     uint8_t st__leg_l = s->leg_l;
     {
         uint32_t t = s->leg_l__ticks;
@@ -809,13 +1018,15 @@ void carry_assist_step(carry_assist_state *s, const carry_assist_params *p, cons
         switch (st__leg_l) {
         case CARRY_ASSIST_LEG_L_STANCE:
             if (t >= p->debounce_ms__ticks) { /* every transition of stance waits as long */
-                if (!sig__av && gs_sig_unload_l(in, p, lp_mean2_l_1, sig__fs2)) {
-                    /* -> swing, spec/carry_assist.yaml:92: not av and unload_l */
+                if (!sig__av && st__src_l == CARRY_ASSIST_SRC_L_FEET
+                          && gs_sig_unload_l(p, lp_mean2_l_1, sig__back_l, sig__front_l, sig__fs2)) {
+                    /* -> swing, spec/carry_assist.yaml:128: not av and src_l.feet and unload_l */
                     st__leg_l = CARRY_ASSIST_LEG_L_SWING;
                     s->leg_l = st__leg_l;
                     t = 0u;
-                } else if (sig__av && gs_sig_peak_l(p, prev2_hv_l, prev_hv_l, sig__hv_l)) {
-                    /* -> swing, spec/carry_assist.yaml:94: av and peak_l */
+                } else if ((sig__av || st__src_l == CARRY_ASSIST_SRC_L_HIPS)
+                          && gs_sig_peak_l(p, prev2_hv_l, prev_hv_l, sig__hv_l)) {
+                    /* -> swing, spec/carry_assist.yaml:130: (av or src_l.hips) and peak_l */
                     st__leg_l = CARRY_ASSIST_LEG_L_SWING;
                     s->leg_l = st__leg_l;
                     t = 0u;
@@ -824,13 +1035,15 @@ void carry_assist_step(carry_assist_state *s, const carry_assist_params *p, cons
             break;
         case CARRY_ASSIST_LEG_L_SWING:
             if (t >= p->debounce_ms__ticks) { /* every transition of swing waits as long */
-                if (!sig__av && gs_sig_load_l(in, p, lp_mean2_l_1, sig__fs2)) {
-                    /* -> stance, spec/carry_assist.yaml:91: not av and load_l */
+                if (!sig__av && st__src_l == CARRY_ASSIST_SRC_L_FEET
+                          && gs_sig_load_l(p, lp_mean2_l_1, sig__back_l, sig__front_l, sig__fs2)) {
+                    /* -> stance, spec/carry_assist.yaml:127: not av and src_l.feet and load_l */
                     st__leg_l = CARRY_ASSIST_LEG_L_STANCE;
                     s->leg_l = st__leg_l;
                     t = 0u;
-                } else if (sig__av && gs_sig_cross_l(p, prev_hv_r, sig__hv_r)) {
-                    /* -> stance, spec/carry_assist.yaml:93: av and cross_l */
+                } else if ((sig__av || st__src_l == CARRY_ASSIST_SRC_L_HIPS)
+                          && gs_sig_cross_l(p, prev_hv_r, sig__hv_r)) {
+                    /* -> stance, spec/carry_assist.yaml:129: (av or src_l.hips) and cross_l */
                     st__leg_l = CARRY_ASSIST_LEG_L_STANCE;
                     s->leg_l = st__leg_l;
                     t = 0u;
@@ -845,7 +1058,7 @@ void carry_assist_step(carry_assist_state *s, const carry_assist_params *p, cons
         }
         s->leg_l__ticks = t;
     }
-    /* machine leg_r, spec/carry_assist.yaml:95 */
+    /* machine leg_r, spec/carry_assist.yaml:131 */
     uint8_t st__leg_r = s->leg_r;
     {
         uint32_t t = s->leg_r__ticks;
@@ -855,13 +1068,15 @@ void carry_assist_step(carry_assist_state *s, const carry_assist_params *p, cons
         switch (st__leg_r) {
         case CARRY_ASSIST_LEG_R_STANCE:
             if (t >= p->debounce_ms__ticks) { /* every transition of stance waits as long */
-                if (!sig__av && gs_sig_unload_r(in, p, lp_mean2_r_3, sig__fs2)) {
-                    /* -> swing, spec/carry_assist.yaml:103: not av and unload_r */
+                if (!sig__av && st__src_r == CARRY_ASSIST_SRC_R_FEET
+                          && gs_sig_unload_r(p, lp_mean2_r_3, sig__back_r, sig__front_r, sig__fs2)) {
+                    /* -> swing, spec/carry_assist.yaml:139: not av and src_r.feet and unload_r */
                     st__leg_r = CARRY_ASSIST_LEG_R_SWING;
                     s->leg_r = st__leg_r;
                     t = 0u;
-                } else if (sig__av && gs_sig_peak_r(p, prev2_hv_r, prev_hv_r, sig__hv_r)) {
-                    /* -> swing, spec/carry_assist.yaml:105: av and peak_r */
+                } else if ((sig__av || st__src_r == CARRY_ASSIST_SRC_R_HIPS)
+                          && gs_sig_peak_r(p, prev2_hv_r, prev_hv_r, sig__hv_r)) {
+                    /* -> swing, spec/carry_assist.yaml:141: (av or src_r.hips) and peak_r */
                     st__leg_r = CARRY_ASSIST_LEG_R_SWING;
                     s->leg_r = st__leg_r;
                     t = 0u;
@@ -870,13 +1085,15 @@ void carry_assist_step(carry_assist_state *s, const carry_assist_params *p, cons
             break;
         case CARRY_ASSIST_LEG_R_SWING:
             if (t >= p->debounce_ms__ticks) { /* every transition of swing waits as long */
-                if (!sig__av && gs_sig_load_r(in, p, lp_mean2_r_3, sig__fs2)) {
-                    /* -> stance, spec/carry_assist.yaml:102: not av and load_r */
+                if (!sig__av && st__src_r == CARRY_ASSIST_SRC_R_FEET
+                          && gs_sig_load_r(p, lp_mean2_r_3, sig__back_r, sig__front_r, sig__fs2)) {
+                    /* -> stance, spec/carry_assist.yaml:138: not av and src_r.feet and load_r */
                     st__leg_r = CARRY_ASSIST_LEG_R_STANCE;
                     s->leg_r = st__leg_r;
                     t = 0u;
-                } else if (sig__av && gs_sig_cross_r(p, prev_hv_l, sig__hv_l)) {
-                    /* -> stance, spec/carry_assist.yaml:104: av and cross_r */
+                } else if ((sig__av || st__src_r == CARRY_ASSIST_SRC_R_HIPS)
+                          && gs_sig_cross_r(p, prev_hv_l, sig__hv_l)) {
+                    /* -> stance, spec/carry_assist.yaml:140: (av or src_r.hips) and cross_r */
                     st__leg_r = CARRY_ASSIST_LEG_R_STANCE;
                     s->leg_r = st__leg_r;
                     t = 0u;
@@ -891,7 +1108,7 @@ void carry_assist_step(carry_assist_state *s, const carry_assist_params *p, cons
         }
         s->leg_r__ticks = t;
     }
-    /* machine gait, spec/carry_assist.yaml:106 */
+    /* machine gait, spec/carry_assist.yaml:142 */
     uint8_t st__gait = s->gait;
     {
         uint32_t t = s->gait__ticks;
@@ -899,8 +1116,10 @@ void carry_assist_step(carry_assist_state *s, const carry_assist_params *p, cons
             t++;
         }
         /* first in every state but fault: tested once, before the states' own transitions */
-        if (st__gait != CARRY_ASSIST_GAIT_FAULT && !gs_sig_sensors_ok(in, sig__av)) {
-            /* -> fault, spec/carry_assist.yaml:117: not sensors_ok */
+        if (st__gait != CARRY_ASSIST_GAIT_FAULT
+                  && !gs_sig_sensors_ok(in, ok__fsr_l, ok__fsr_r, sig__av, sig__fallback, sig__hips_ok,
+                            sig__insole_ok_l, sig__insole_ok_r)) {
+            /* -> fault, spec/carry_assist.yaml:153: not sensors_ok */
             st__gait = CARRY_ASSIST_GAIT_FAULT;
             s->gait = st__gait;
             t = 0u;
@@ -908,19 +1127,19 @@ void carry_assist_step(carry_assist_state *s, const carry_assist_params *p, cons
             switch (st__gait) {
             case CARRY_ASSIST_GAIT_DISABLED:
                 if (in->enable && st__leg_l == CARRY_ASSIST_LEG_L_STANCE && st__leg_r == CARRY_ASSIST_LEG_R_STANCE) {
-                    /* -> double_stance, spec/carry_assist.yaml:120: enable and leg_l.stance and leg_r.stance */
+                    /* -> double_stance, spec/carry_assist.yaml:156: enable and leg_l.stance and leg_r.stance */
                     st__gait = CARRY_ASSIST_GAIT_DOUBLE_STANCE;
                     s->gait = st__gait;
                     t = 0u;
                 } else if (in->enable && st__leg_l == CARRY_ASSIST_LEG_L_STANCE && st__leg_r
                           == CARRY_ASSIST_LEG_R_SWING) {
-                    /* -> single_stance_l, spec/carry_assist.yaml:121: enable and leg_l.stance and leg_r.swing */
+                    /* -> single_stance_l, spec/carry_assist.yaml:157: enable and leg_l.stance and leg_r.swing */
                     st__gait = CARRY_ASSIST_GAIT_SINGLE_STANCE_L;
                     s->gait = st__gait;
                     t = 0u;
                 } else if (in->enable && st__leg_r == CARRY_ASSIST_LEG_R_STANCE && st__leg_l
                           == CARRY_ASSIST_LEG_L_SWING) {
-                    /* -> single_stance_r, spec/carry_assist.yaml:122: enable and leg_r.stance and leg_l.swing */
+                    /* -> single_stance_r, spec/carry_assist.yaml:158: enable and leg_r.stance and leg_l.swing */
                     st__gait = CARRY_ASSIST_GAIT_SINGLE_STANCE_R;
                     s->gait = st__gait;
                     t = 0u;
@@ -928,17 +1147,17 @@ void carry_assist_step(carry_assist_state *s, const carry_assist_params *p, cons
                 break;
             case CARRY_ASSIST_GAIT_DOUBLE_STANCE:
                 if (!in->enable) {
-                    /* -> disabled, spec/carry_assist.yaml:119: not enable */
+                    /* -> disabled, spec/carry_assist.yaml:155: not enable */
                     st__gait = CARRY_ASSIST_GAIT_DISABLED;
                     s->gait = st__gait;
                     t = 0u;
                 } else if (st__leg_l == CARRY_ASSIST_LEG_L_STANCE && st__leg_r == CARRY_ASSIST_LEG_R_SWING) {
-                    /* -> single_stance_l, spec/carry_assist.yaml:121: enable and leg_l.stance and leg_r.swing */
+                    /* -> single_stance_l, spec/carry_assist.yaml:157: enable and leg_l.stance and leg_r.swing */
                     st__gait = CARRY_ASSIST_GAIT_SINGLE_STANCE_L;
                     s->gait = st__gait;
                     t = 0u;
                 } else if (st__leg_r == CARRY_ASSIST_LEG_R_STANCE && st__leg_l == CARRY_ASSIST_LEG_L_SWING) {
-                    /* -> single_stance_r, spec/carry_assist.yaml:122: enable and leg_r.stance and leg_l.swing */
+                    /* -> single_stance_r, spec/carry_assist.yaml:158: enable and leg_r.stance and leg_l.swing */
                     st__gait = CARRY_ASSIST_GAIT_SINGLE_STANCE_R;
                     s->gait = st__gait;
                     t = 0u;
@@ -946,17 +1165,17 @@ void carry_assist_step(carry_assist_state *s, const carry_assist_params *p, cons
                 break;
             case CARRY_ASSIST_GAIT_SINGLE_STANCE_L:
                 if (!in->enable) {
-                    /* -> disabled, spec/carry_assist.yaml:119: not enable */
+                    /* -> disabled, spec/carry_assist.yaml:155: not enable */
                     st__gait = CARRY_ASSIST_GAIT_DISABLED;
                     s->gait = st__gait;
                     t = 0u;
                 } else if (st__leg_l == CARRY_ASSIST_LEG_L_STANCE && st__leg_r == CARRY_ASSIST_LEG_R_STANCE) {
-                    /* -> double_stance, spec/carry_assist.yaml:120: enable and leg_l.stance and leg_r.stance */
+                    /* -> double_stance, spec/carry_assist.yaml:156: enable and leg_l.stance and leg_r.stance */
                     st__gait = CARRY_ASSIST_GAIT_DOUBLE_STANCE;
                     s->gait = st__gait;
                     t = 0u;
                 } else if (st__leg_r == CARRY_ASSIST_LEG_R_STANCE && st__leg_l == CARRY_ASSIST_LEG_L_SWING) {
-                    /* -> single_stance_r, spec/carry_assist.yaml:122: enable and leg_r.stance and leg_l.swing */
+                    /* -> single_stance_r, spec/carry_assist.yaml:158: enable and leg_r.stance and leg_l.swing */
                     st__gait = CARRY_ASSIST_GAIT_SINGLE_STANCE_R;
                     s->gait = st__gait;
                     t = 0u;
@@ -964,25 +1183,27 @@ void carry_assist_step(carry_assist_state *s, const carry_assist_params *p, cons
                 break;
             case CARRY_ASSIST_GAIT_SINGLE_STANCE_R:
                 if (!in->enable) {
-                    /* -> disabled, spec/carry_assist.yaml:119: not enable */
+                    /* -> disabled, spec/carry_assist.yaml:155: not enable */
                     st__gait = CARRY_ASSIST_GAIT_DISABLED;
                     s->gait = st__gait;
                     t = 0u;
                 } else if (st__leg_l == CARRY_ASSIST_LEG_L_STANCE && st__leg_r == CARRY_ASSIST_LEG_R_STANCE) {
-                    /* -> double_stance, spec/carry_assist.yaml:120: enable and leg_l.stance and leg_r.stance */
+                    /* -> double_stance, spec/carry_assist.yaml:156: enable and leg_l.stance and leg_r.stance */
                     st__gait = CARRY_ASSIST_GAIT_DOUBLE_STANCE;
                     s->gait = st__gait;
                     t = 0u;
                 } else if (st__leg_l == CARRY_ASSIST_LEG_L_STANCE && st__leg_r == CARRY_ASSIST_LEG_R_SWING) {
-                    /* -> single_stance_l, spec/carry_assist.yaml:121: enable and leg_l.stance and leg_r.swing */
+                    /* -> single_stance_l, spec/carry_assist.yaml:157: enable and leg_l.stance and leg_r.swing */
                     st__gait = CARRY_ASSIST_GAIT_SINGLE_STANCE_L;
                     s->gait = st__gait;
                     t = 0u;
                 }
                 break;
             case CARRY_ASSIST_GAIT_FAULT:
-                if (t >= p->ramp_off_ms__ticks && !in->enable && gs_sig_sensors_ok(in, sig__av)) {
-                    /* -> disabled, spec/carry_assist.yaml:118: sensors_ok and not enable */
+                if (t >= p->ramp_off_ms__ticks && !in->enable
+                          && gs_sig_sensors_ok(in, ok__fsr_l, ok__fsr_r, sig__av, sig__fallback, sig__hips_ok,
+                                    sig__insole_ok_l, sig__insole_ok_r)) {
+                    /* -> disabled, spec/carry_assist.yaml:154: sensors_ok and not enable */
                     st__gait = CARRY_ASSIST_GAIT_DISABLED;
                     s->gait = st__gait;
                     t = 0u;
@@ -1000,19 +1221,19 @@ void carry_assist_step(carry_assist_state *s, const carry_assist_params *p, cons
     float so__gait__k_l;
     float so__gait__k_r;
     switch (st__gait) { /* state outputs of gait */
-    case CARRY_ASSIST_GAIT_DISABLED: /* spec/carry_assist.yaml:111 */
+    case CARRY_ASSIST_GAIT_DISABLED: /* spec/carry_assist.yaml:147 */
         so__gait__k_l = 0.0f;
         so__gait__k_r = 0.0f;
         break;
-    case CARRY_ASSIST_GAIT_DOUBLE_STANCE: /* spec/carry_assist.yaml:112 */
+    case CARRY_ASSIST_GAIT_DOUBLE_STANCE: /* spec/carry_assist.yaml:148 */
         so__gait__k_l = p->k_double;
         so__gait__k_r = p->k_double;
         break;
-    case CARRY_ASSIST_GAIT_SINGLE_STANCE_L: /* spec/carry_assist.yaml:113 */
+    case CARRY_ASSIST_GAIT_SINGLE_STANCE_L: /* spec/carry_assist.yaml:149 */
         so__gait__k_l = p->k_single;
         so__gait__k_r = p->k_swing;
         break;
-    case CARRY_ASSIST_GAIT_SINGLE_STANCE_R: /* spec/carry_assist.yaml:114 */
+    case CARRY_ASSIST_GAIT_SINGLE_STANCE_R: /* spec/carry_assist.yaml:150 */
         so__gait__k_l = p->k_swing;
         so__gait__k_r = p->k_single;
         break;
@@ -1022,72 +1243,90 @@ void carry_assist_step(carry_assist_state *s, const carry_assist_params *p, cons
         break;
     }
     /* outputs, from the post-transition states */
-    /* output k_l, spec/carry_assist.yaml:125 */
-    /* ramped, spec/carry_assist.yaml:125: a new target starts from the current value */
+    /* output k_l, spec/carry_assist.yaml:161 */
+    /* ramped, spec/carry_assist.yaml:161: a new target starts from the current value */
     const float v__k_l = gs_ramp(&s->ramp_k_l, so__gait__k_l, first, &p->ramp, &p->ramp_on_ms__ticks,
               &p->ramp_off_ms__ticks);
     /* not finite: the safe value; else saturated to [0, 1] */
     const float o__k_l = gs_is_finite(v__k_l) ? gs_clamp(v__k_l, 0.0f, 1.0f) : 0.0f;
     out->k_l = o__k_l;
-    /* output k_r, spec/carry_assist.yaml:126 */
-    /* ramped, spec/carry_assist.yaml:126: a new target starts from the current value */
+    /* output k_r, spec/carry_assist.yaml:162 */
+    /* ramped, spec/carry_assist.yaml:162: a new target starts from the current value */
     const float v__k_r = gs_ramp(&s->ramp_k_r, so__gait__k_r, first, &p->ramp, &p->ramp_on_ms__ticks,
               &p->ramp_off_ms__ticks);
     /* not finite: the safe value; else saturated to [0, 1] */
     const float o__k_r = gs_is_finite(v__k_r) ? gs_clamp(v__k_r, 0.0f, 1.0f) : 0.0f;
     out->k_r = o__k_r;
-    float o__tau_l; /* output tau_l, spec/carry_assist.yaml:127 */
-    float o__tau_r; /* output tau_r, spec/carry_assist.yaml:128 */
+    float o__tau_l; /* output tau_l, spec/carry_assist.yaml:163 */
+    float o__tau_r; /* output tau_r, spec/carry_assist.yaml:164 */
     if (st__gait == CARRY_ASSIST_GAIT_FAULT) {
         o__tau_l = 0.0f; /* 0, saturated when generated */
         o__tau_r = 0.0f; /* 0, saturated when generated */
     } else {
-        /* spec/carry_assist.yaml:81 */
+        /* spec/carry_assist.yaml:100 */
         const float sig__tau_exo = p->k_myo * gs_clamp(in->emg / p->emg_max, 0.0f, 1.0f);
-        const float v__tau_l = o__k_l * sig__tau_exo; /* spec/carry_assist.yaml:127 */
+        const float v__tau_l = o__k_l * sig__tau_exo; /* spec/carry_assist.yaml:163 */
         o__tau_l = gs_is_finite(v__tau_l) ? gs_clamp(v__tau_l, 0.0f, 40.0f) : 0.0f;
-        const float v__tau_r = o__k_r * sig__tau_exo; /* spec/carry_assist.yaml:128 */
+        const float v__tau_r = o__k_r * sig__tau_exo; /* spec/carry_assist.yaml:164 */
         o__tau_r = gs_is_finite(v__tau_r) ? gs_clamp(v__tau_r, 0.0f, 40.0f) : 0.0f;
     }
     out->tau_l = o__tau_l;
     out->tau_r = o__tau_r;
+    /* output source_l, spec/carry_assist.yaml:165 */
+    const float v__source_l = st__src_l == CARRY_ASSIST_SRC_L_HIPS ? 1.0f : 0.0f;
+    /* not finite: the safe value; else saturated to [0, 1] */
+    const float o__source_l = gs_is_finite(v__source_l) ? gs_clamp(v__source_l, 0.0f, 1.0f) : 0.0f;
+    out->source_l = o__source_l;
+    /* output source_r, spec/carry_assist.yaml:166 */
+    const float v__source_r = st__src_r == CARRY_ASSIST_SRC_R_HIPS ? 1.0f : 0.0f;
+    /* not finite: the safe value; else saturated to [0, 1] */
+    const float o__source_r = gs_is_finite(v__source_r) ? gs_clamp(v__source_r, 0.0f, 1.0f) : 0.0f;
+    out->source_r = o__source_r;
     s->started__ = true;
     out->violated__[0] = 0u;
     #if CARRY_ASSIST_CHECK_INVARIANTS
     if (!(o__tau_l >= 0.0f && o__tau_l <= p->k_myo && o__tau_r >= 0.0f && o__tau_r <= p->k_myo)) {
-        /* torque_bounded, spec/carry_assist.yaml:131: tau_l >= 0 and tau_l <= k_myo and tau_r >= 0 and tau_r <=
+        /* torque_bounded, spec/carry_assist.yaml:169: tau_l >= 0 and tau_l <= k_myo and tau_r >= 0 and tau_r <=
          * k_myo
          */
         out->violated__[0] |= UINT32_C(1) << 0;
     }
     if (!(!(st__gait == CARRY_ASSIST_GAIT_FAULT) || (o__tau_l == 0.0f && o__tau_r == 0.0f))) {
-        /* fault_is_zero, spec/carry_assist.yaml:132: gait.fault -> tau_l == 0 and tau_r == 0 */
+        /* fault_is_zero, spec/carry_assist.yaml:170: gait.fault -> tau_l == 0 and tau_r == 0 */
         out->violated__[0] |= UINT32_C(1) << 1;
     }
     if (!(!(st__gait == CARRY_ASSIST_GAIT_DISABLED && s->ramp_k_l.k >= s->ramp_k_l.n && s->ramp_k_r.k >= s->ramp_k_r.n)
                 || (o__tau_l == 0.0f && o__tau_r == 0.0f))) {
-        /* disabled_settles_to_zero, spec/carry_assist.yaml:133: gait.disabled and settled(k_l) and settled(k_r) ->
+        /* disabled_settles_to_zero, spec/carry_assist.yaml:171: gait.disabled and settled(k_l) and settled(k_r) ->
          * tau_l == 0 and tau_r == 0
          */
         out->violated__[0] |= UINT32_C(1) << 2;
     }
     if (!(!(p->k_swing == 0.0f && st__gait == CARRY_ASSIST_GAIT_SINGLE_STANCE_L && s->ramp_k_r.k >= s->ramp_k_r.n)
                 || o__tau_r == 0.0f)) {
-        /* swing_leg_free_r, spec/carry_assist.yaml:134: k_swing == 0 and gait.single_stance_l and settled(k_r) ->
+        /* swing_leg_free_r, spec/carry_assist.yaml:172: k_swing == 0 and gait.single_stance_l and settled(k_r) ->
          * tau_r == 0
          */
         out->violated__[0] |= UINT32_C(1) << 3;
     }
     if (!(!(p->k_swing == 0.0f && st__gait == CARRY_ASSIST_GAIT_SINGLE_STANCE_R && s->ramp_k_l.k >= s->ramp_k_l.n)
                 || o__tau_l == 0.0f)) {
-        /* swing_leg_free_l, spec/carry_assist.yaml:135: k_swing == 0 and gait.single_stance_r and settled(k_l) ->
+        /* swing_leg_free_l, spec/carry_assist.yaml:173: k_swing == 0 and gait.single_stance_r and settled(k_l) ->
          * tau_l == 0
          */
         out->violated__[0] |= UINT32_C(1) << 4;
     }
     if (!(o__k_l >= 0.0f && o__k_l <= 1.0f && o__k_r >= 0.0f && o__k_r <= 1.0f)) {
-        /* factors_in_unit_range, spec/carry_assist.yaml:136: k_l >= 0 and k_l <= 1 and k_r >= 0 and k_r <= 1 */
+        /* factors_in_unit_range, spec/carry_assist.yaml:174: k_l >= 0 and k_l <= 1 and k_r >= 0 and k_r <= 1 */
         out->violated__[0] |= UINT32_C(1) << 5;
+    }
+    if (!(!((st__src_l == CARRY_ASSIST_SRC_L_HIPS || st__src_r == CARRY_ASSIST_SRC_R_HIPS)
+                  && !(st__gait == CARRY_ASSIST_GAIT_FAULT))
+                || sig__hips_ok)) {
+        /* fallback_has_its_source, spec/carry_assist.yaml:175: (src_l.hips or src_r.hips) and not gait.fault ->
+         * hips_ok
+         */
+        out->violated__[0] |= UINT32_C(1) << 6;
     }
     #endif
 }

@@ -34,14 +34,14 @@
 #endif
 
 /* sha256 of the spec text (and any --set overrides); the uint32 is its first 8 hex digits. */
-#define CARRY_ASSIST_SPEC_HASH "0cf0339ab05472fda476f058d6af8064a6d720867016a6140d04d004e5aea762"
-#define CARRY_ASSIST_SPEC_HASH32 UINT32_C(0x0cf0339a)
+#define CARRY_ASSIST_SPEC_HASH "0d9118db42aa39d868532f4e5641ae59bc8e99916112c2bd2e8b291617da197e"
+#define CARRY_ASSIST_SPEC_HASH32 UINT32_C(0x0d9118db)
 #define CARRY_ASSIST_RATE_HZ 100.0
 #define CARRY_ASSIST_N_INPUTS 6
-#define CARRY_ASSIST_N_PARAMS 20
-#define CARRY_ASSIST_N_MACHINES 3
-#define CARRY_ASSIST_N_OUTPUTS 4
-#define CARRY_ASSIST_N_INVARIANTS 6
+#define CARRY_ASSIST_N_PARAMS 24
+#define CARRY_ASSIST_N_MACHINES 5
+#define CARRY_ASSIST_N_OUTPUTS 6
+#define CARRY_ASSIST_N_INVARIANTS 7
 
 /* Build with -DCARRY_ASSIST_CHECK_INVARIANTS=1 to have the step evaluate the spec's invariants into
  * outputs.violated__ (a runtime monitor); otherwise that field stays 0 and costs nothing. */
@@ -56,26 +56,27 @@ typedef float carry_assist_real;
 #define CARRY_ASSIST_ERANGE (-2) /* outside the declared range, or not an enum member index */
 #define CARRY_ASSIST_ELOCKED (-3) /* not `live` and torque enabled: refused by the runtime, never the setter */
 
-/* parameter framework, spec/carry_assist.yaml:19 */
+/* parameter framework, spec/carry_assist.yaml:20 */
 enum {
     CARRY_ASSIST_FRAMEWORK_FOOT_SENSORS = 0,
     CARRY_ASSIST_FRAMEWORK_FOOT_SENSORS_2 = 1,
-    CARRY_ASSIST_FRAMEWORK_ACTUATORS_VELOCITY = 2
+    CARRY_ASSIST_FRAMEWORK_ACTUATORS_VELOCITY = 2,
+    CARRY_ASSIST_FRAMEWORK_AUTO = 3
 };
 
-/* parameter hip_sign, spec/carry_assist.yaml:31 */
+/* parameter hip_sign, spec/carry_assist.yaml:32 */
 enum {
     CARRY_ASSIST_HIP_SIGN_FLEXION_POSITIVE = 0,
     CARRY_ASSIST_HIP_SIGN_EXTENSION_POSITIVE = 1
 };
 
-/* parameter stance_cross, spec/carry_assist.yaml:32 */
+/* parameter stance_cross, spec/carry_assist.yaml:33 */
 enum {
     CARRY_ASSIST_STANCE_CROSS_UPWARD = 0,
     CARRY_ASSIST_STANCE_CROSS_DOWNWARD = 1
 };
 
-/* parameter ramp, spec/carry_assist.yaml:36 */
+/* parameter ramp, spec/carry_assist.yaml:37 */
 enum {
     CARRY_ASSIST_RAMP_NONE = 0,
     CARRY_ASSIST_RAMP_LINEAR = 1,
@@ -84,19 +85,31 @@ enum {
     CARRY_ASSIST_RAMP_COSINE = 4
 };
 
-/* states of machine leg_l, spec/carry_assist.yaml:84; held in a uint8_t */
+/* states of machine src_l, spec/carry_assist.yaml:106; held in a uint8_t */
+enum {
+    CARRY_ASSIST_SRC_L_FEET = 0,
+    CARRY_ASSIST_SRC_L_HIPS = 1
+};
+
+/* states of machine src_r, spec/carry_assist.yaml:113; held in a uint8_t */
+enum {
+    CARRY_ASSIST_SRC_R_FEET = 0,
+    CARRY_ASSIST_SRC_R_HIPS = 1
+};
+
+/* states of machine leg_l, spec/carry_assist.yaml:120; held in a uint8_t */
 enum {
     CARRY_ASSIST_LEG_L_STANCE = 0,
     CARRY_ASSIST_LEG_L_SWING = 1
 };
 
-/* states of machine leg_r, spec/carry_assist.yaml:95; held in a uint8_t */
+/* states of machine leg_r, spec/carry_assist.yaml:131; held in a uint8_t */
 enum {
     CARRY_ASSIST_LEG_R_STANCE = 0,
     CARRY_ASSIST_LEG_R_SWING = 1
 };
 
-/* states of machine gait, spec/carry_assist.yaml:106; held in a uint8_t */
+/* states of machine gait, spec/carry_assist.yaml:142; held in a uint8_t */
 enum {
     CARRY_ASSIST_GAIT_DISABLED = 0,
     CARRY_ASSIST_GAIT_DOUBLE_STANCE = 1,
@@ -126,7 +139,11 @@ typedef enum {
     CARRY_ASSIST_PARAM_RAMP = 17,
     CARRY_ASSIST_PARAM_RAMP_ON_MS = 18,
     CARRY_ASSIST_PARAM_RAMP_OFF_MS = 19,
-    CARRY_ASSIST_PARAM_COUNT = 20
+    CARRY_ASSIST_PARAM_STUCK_TOL = 20,
+    CARRY_ASSIST_PARAM_STUCK_MS = 21,
+    CARRY_ASSIST_PARAM_MOVING_MS = 22,
+    CARRY_ASSIST_PARAM_RETURN_MS = 23,
+    CARRY_ASSIST_PARAM_COUNT = 24
 } carry_assist_param_id;
 
 /* Whether parameter `id` may change while torque is enabled (`live: true` in the spec). The others
@@ -147,24 +164,24 @@ typedef struct {
  * A bool input is a uint8_t: any nonzero byte is true, so no byte a runtime writes is
  * undefined behaviour. */
 typedef struct {
-    float fsr_l[8]; /* N, [0, 3000], fresh 30 ms, spec/carry_assist.yaml:11: left insole, sensor 1 heel .. 8 toe */
+    float fsr_l[8]; /* N, [0, 3000], fresh 30 ms, spec/carry_assist.yaml:12: left insole, sensor 1 heel .. 8 toe */
     uint32_t fsr_l_age_ms;
-    float fsr_r[8]; /* N, [0, 3000], fresh 30 ms, spec/carry_assist.yaml:12: right insole, sensor 1 heel .. 8 toe */
+    float fsr_r[8]; /* N, [0, 3000], fresh 30 ms, spec/carry_assist.yaml:13: right insole, sensor 1 heel .. 8 toe */
     uint32_t fsr_r_age_ms;
-    /* deg/s, [-1000, 1000], fresh 30 ms, spec/carry_assist.yaml:13: left hip angular velocity from the actuator
+    /* deg/s, [-1000, 1000], fresh 30 ms, spec/carry_assist.yaml:14: left hip angular velocity from the actuator
      * encoder
      */
     float hip_vel_l;
     uint32_t hip_vel_l_age_ms;
-    /* deg/s, [-1000, 1000], fresh 30 ms, spec/carry_assist.yaml:14: right hip angular velocity from the actuator
+    /* deg/s, [-1000, 1000], fresh 30 ms, spec/carry_assist.yaml:15: right hip angular velocity from the actuator
      * encoder
      */
     float hip_vel_r;
     uint32_t hip_vel_r_age_ms;
-    float emg; /* 1, [0, 1], fresh 100 ms, spec/carry_assist.yaml:15: forearm EMG envelope */
+    float emg; /* 1, [0, 1], fresh 100 ms, spec/carry_assist.yaml:16: forearm EMG envelope */
     uint32_t emg_age_ms;
     uint32_t enable_age_ms;
-    /* nonzero is true, 1, fresh 100 ms, spec/carry_assist.yaml:16: operator enable; torque flows only while it is
+    /* nonzero is true, 1, fresh 100 ms, spec/carry_assist.yaml:17: operator enable; torque flows only while it is
      * held
      */
     uint8_t enable;
@@ -172,31 +189,38 @@ typedef struct {
 
 /* Parameters, set with the setter so that derived fields stay consistent. */
 typedef struct {
-    float k_myo; /* [0, 40], spec/carry_assist.yaml:20 */
-    float emg_max; /* [0.05, 1], spec/carry_assist.yaml:21 */
-    float k_double; /* [0, 1], spec/carry_assist.yaml:22 */
-    float k_single; /* [0, 1], spec/carry_assist.yaml:23 */
-    float k_swing; /* [0, 1], spec/carry_assist.yaml:24 */
-    float fsr_on; /* [0, 1000], spec/carry_assist.yaml:25 */
-    float fsr_off; /* [0, 1000], spec/carry_assist.yaml:26 */
-    float fsr2_on; /* [0, 2], spec/carry_assist.yaml:27 */
-    float fsr2_off; /* [0, 2], spec/carry_assist.yaml:28 */
-    float fsr2_avg_ms; /* [100, 10000], spec/carry_assist.yaml:29 */
-    float fsr2_min; /* [0, 1000], spec/carry_assist.yaml:30 */
-    float peak_min; /* [0, 500], spec/carry_assist.yaml:33 */
-    float hip_lp_ms; /* [0, 200], spec/carry_assist.yaml:34 */
-    float debounce_ms; /* [0, 500], spec/carry_assist.yaml:35 */
-    float ramp_on_ms; /* [0, 500], spec/carry_assist.yaml:37 */
-    float ramp_off_ms; /* [0, 500], spec/carry_assist.yaml:38 */
+    float k_myo; /* [0, 40], spec/carry_assist.yaml:21 */
+    float emg_max; /* [0.05, 1], spec/carry_assist.yaml:22 */
+    float k_double; /* [0, 1], spec/carry_assist.yaml:23 */
+    float k_single; /* [0, 1], spec/carry_assist.yaml:24 */
+    float k_swing; /* [0, 1], spec/carry_assist.yaml:25 */
+    float fsr_on; /* [0, 1000], spec/carry_assist.yaml:26 */
+    float fsr_off; /* [0, 1000], spec/carry_assist.yaml:27 */
+    float fsr2_on; /* [0, 2], spec/carry_assist.yaml:28 */
+    float fsr2_off; /* [0, 2], spec/carry_assist.yaml:29 */
+    float fsr2_avg_ms; /* [100, 10000], spec/carry_assist.yaml:30 */
+    float fsr2_min; /* [0, 1000], spec/carry_assist.yaml:31 */
+    float peak_min; /* [0, 500], spec/carry_assist.yaml:34 */
+    float hip_lp_ms; /* [0, 200], spec/carry_assist.yaml:35 */
+    float debounce_ms; /* [0, 500], spec/carry_assist.yaml:36 */
+    float ramp_on_ms; /* [20, 500], spec/carry_assist.yaml:38 */
+    float ramp_off_ms; /* [20, 500], spec/carry_assist.yaml:39 */
+    float stuck_tol; /* [0, 100], spec/carry_assist.yaml:43 */
+    float stuck_ms; /* [100, 10000], spec/carry_assist.yaml:44 */
+    float moving_ms; /* [100, 10000], spec/carry_assist.yaml:45 */
+    float return_ms; /* [0, 10000], spec/carry_assist.yaml:46 */
     uint32_t debounce_ms__ticks; /* derived: ceil(debounce_ms * rate / 1000) */
     uint32_t ramp_off_ms__ticks; /* derived: ceil(ramp_off_ms * rate / 1000) */
     uint32_t ramp_on_ms__ticks; /* derived: ceil(ramp_on_ms * rate / 1000) */
+    uint32_t moving_ms__ticks; /* derived: ceil(moving_ms * rate / 1000) */
+    uint32_t stuck_ms__ticks; /* derived: ceil(stuck_ms * rate / 1000) */
+    uint32_t return_ms__ticks; /* derived: ceil(return_ms * rate / 1000) */
     float fsr2_avg_ms__alpha; /* derived: low-pass coefficient dt / (fsr2_avg_ms + dt) */
     float hip_lp_ms__alpha; /* derived: low-pass coefficient dt / (hip_lp_ms + dt) */
-    uint8_t framework; /* enum foot_sensors, foot_sensors_2, actuators_velocity, spec/carry_assist.yaml:19 */
-    uint8_t hip_sign; /* enum flexion_positive, extension_positive, spec/carry_assist.yaml:31 */
-    uint8_t stance_cross; /* enum upward, downward, spec/carry_assist.yaml:32 */
-    uint8_t ramp; /* enum none, linear, smoothstep, minjerk, cosine, spec/carry_assist.yaml:36 */
+    uint8_t framework; /* enum foot_sensors, foot_sensors_2, actuators_velocity, auto, spec/carry_assist.yaml:20 */
+    uint8_t hip_sign; /* enum flexion_positive, extension_positive, spec/carry_assist.yaml:32 */
+    uint8_t stance_cross; /* enum upward, downward, spec/carry_assist.yaml:33 */
+    uint8_t ramp; /* enum none, linear, smoothstep, minjerk, cosine, spec/carry_assist.yaml:37 */
 } carry_assist_params;
 
 /* Everything kept between ticks. */
@@ -208,14 +232,30 @@ typedef struct {
     float prev_hv_l; /* last tick's value */
     float prev2_hv_l; /* last tick's value */
     float prev2_hv_r; /* last tick's value */
+    float prev_moving_l; /* last tick's value */
+    float prev_moving_r; /* last tick's value */
+    float prev_back_l; /* last tick's value */
+    float prev_front_l; /* last tick's value */
+    float prev_back_r; /* last tick's value */
+    float prev_front_r; /* last tick's value */
     float lp_mean2_l; /* low-pass filter output */
     float lp_mean2_l_1; /* low-pass filter output */
     float lp_mean2_r; /* low-pass filter output */
     float lp_mean2_r_3; /* low-pass filter output */
     float lp_hv_l; /* low-pass filter output */
     float lp_hv_r; /* low-pass filter output */
+    uint32_t held_moving_l; /* ticks its held() condition has been true in a row */
+    uint32_t held_moving_r; /* ticks its held() condition has been true in a row */
+    uint32_t held_stuck_l; /* ticks its held() condition has been true in a row */
+    uint32_t held_stuck_l_3; /* ticks its held() condition has been true in a row */
+    uint32_t held_stuck_r; /* ticks its held() condition has been true in a row */
+    uint32_t held_stuck_r_5; /* ticks its held() condition has been true in a row */
+    uint32_t held_insole_back_l; /* ticks its held() condition has been true in a row */
+    uint32_t held_insole_back_r; /* ticks its held() condition has been true in a row */
     carry_assist_ramp ramp_k_l; /* ramp of output k_l */
     carry_assist_ramp ramp_k_r; /* ramp of output k_r */
+    uint8_t src_l; /* state of machine src_l (CARRY_ASSIST_SRC_L_*) */
+    uint8_t src_r; /* state of machine src_r (CARRY_ASSIST_SRC_R_*) */
     uint8_t leg_l; /* state of machine leg_l (CARRY_ASSIST_LEG_L_*) */
     uint8_t leg_r; /* state of machine leg_r (CARRY_ASSIST_LEG_R_*) */
     uint8_t gait; /* state of machine gait (CARRY_ASSIST_GAIT_*) */
@@ -224,10 +264,14 @@ typedef struct {
 
 /* Computed each tick from the post-transition states; always finite and within range. */
 typedef struct {
-    float k_l; /* [0, 1], safe 0, spec/carry_assist.yaml:125: ramped allocation factor, left */
-    float k_r; /* [0, 1], safe 0, spec/carry_assist.yaml:126: ramped allocation factor, right */
-    float tau_l; /* [0, 40], safe 0, spec/carry_assist.yaml:127: left hip torque command */
-    float tau_r; /* [0, 40], safe 0, spec/carry_assist.yaml:128: right hip torque command */
+    float k_l; /* [0, 1], safe 0, spec/carry_assist.yaml:161: ramped allocation factor, left */
+    float k_r; /* [0, 1], safe 0, spec/carry_assist.yaml:162: ramped allocation factor, right */
+    float tau_l; /* [0, 40], safe 0, spec/carry_assist.yaml:163: left hip torque command */
+    float tau_r; /* [0, 40], safe 0, spec/carry_assist.yaml:164: right hip torque command */
+    /* [0, 1], safe 0, spec/carry_assist.yaml:165: phase source of the left leg: 0 its insole, 1 the hip encoders */
+    float source_l;
+    /* [0, 1], safe 0, spec/carry_assist.yaml:166: phase source of the right leg: 0 its insole, 1 the hip encoders */
+    float source_r;
     uint32_t violated__[1]; /* bit k: invariant k does not hold after this tick */
 } carry_assist_outputs;
 
@@ -252,6 +296,12 @@ void carry_assist_init(carry_assist_state *s);
  * Reentrant: it touches only its arguments, which must not overlap. */
 void carry_assist_step(carry_assist_state *s, const carry_assist_params *p, const carry_assist_inputs *in,
           carry_assist_outputs *out);
+
+/* The name of a state of machine src_l ("?" for a value that is none). Reentrant. */
+const char *carry_assist_src_l_state_name(uint8_t state);
+
+/* The name of a state of machine src_r ("?" for a value that is none). Reentrant. */
+const char *carry_assist_src_r_state_name(uint8_t state);
 
 /* The name of a state of machine leg_l ("?" for a value that is none). Reentrant. */
 const char *carry_assist_leg_l_state_name(uint8_t state);

@@ -1,5 +1,6 @@
 # Gait-phase detection and torque allocation of a back-support exoskeleton assisting carrying.
-# Two detection frameworks (foot sensors, actuators velocity), phase-dependent allocation of
+# Two detection frameworks (foot sensors, actuators velocity) and their combination (each leg on
+# its insole, on the hip encoders while the insole is unusable), phase-dependent allocation of
 # tau_exo = K_myo * EMG / EMG_max between the legs, and optional ramped transitions.
 gaitspec: 1
 name: carry_assist
@@ -16,7 +17,7 @@ inputs:
   enable:    {type: bool, fresh_ms: 100, doc: "operator enable; torque flows only while it is held"}
 
 params:
-  framework:   {enum: [foot_sensors, foot_sensors_2, actuators_velocity], default: foot_sensors}
+  framework:   {enum: [foot_sensors, foot_sensors_2, actuators_velocity, auto], default: foot_sensors, doc: "auto: the 8-sensor insole rules, each leg on the hip rules while its insole is invalid or stuck"}
   k_myo:       {unit: Nm, range: [0, 40], default: 10, live: true, doc: "user-selected gain K_myo"}  # live: the user's gain knob while walking; the others re-shape the gait logic mid-stride
   emg_max:     {unit: "1", range: [0.05, 1], default: 1, doc: "EMG_forearm^MAX"}
   k_double:    {range: [0, 1], default: 0.5, doc: "factor of each leg in double stance"}
@@ -34,8 +35,15 @@ params:
   hip_lp_ms:   {unit: ms, range: [0, 200], default: 0, doc: "time constant of the hip velocity low-pass (0: none; each 5 ms adds 3-5 ms of delay)"}
   debounce_ms: {unit: ms, range: [0, 500], default: 100, doc: "minimum time in a leg phase"}
   ramp:        {enum: [none, linear, smoothstep, minjerk, cosine], default: none, doc: "shape of the allocation transitions (none: the paper's instant switch)"}
-  ramp_on_ms:  {unit: ms, range: [0, 500], default: 0}
-  ramp_off_ms: {unit: ms, range: [0, 500], default: 0}
+  ramp_on_ms:  {unit: ms, range: [20, 500], default: 100, doc: "ramp time of a rising factor (at least 20 ms: the torque-rate bound holds for every shape)"}
+  ramp_off_ms: {unit: ms, range: [20, 500], default: 100, doc: "ramp time of a falling factor, and the wait after a fault before torque may be enabled again"}
+  # Stuck insole (framework auto). On the three gaitpdb records the longest run of a cluster
+  # within 1 N per tick while the other foot moved was 650 ms (GaCo01, where these were set),
+  # 940 ms and 630 ms: a walking foot loads or unloads each cluster at least once a stride.
+  stuck_tol:   {unit: N, range: [0, 100], default: 1, doc: "a cluster whose force changes by at most this per tick is still"}
+  stuck_ms:    {unit: ms, range: [100, 10000], default: 1500, doc: "a cluster still this long while the other foot moves is stuck (about 1.5 strides)"}
+  moving_ms:   {unit: ms, range: [100, 10000], default: 1000, doc: "the other foot moves when its total force changed by more than stuck_tol within this"}
+  return_ms:   {unit: ms, range: [0, 10000], default: 1000, doc: "an insole valid and not stuck this long takes its leg back from the hip encoders"}
 
 signals:
   # Clusters: back = sensors 1-4 (heel to midfoot, lateral), front = sensors 5-8 (midfoot
@@ -77,10 +85,38 @@ signals:
   peak_r: "peak(hv_r, peak_min)"
   feet_ok: "valid(fsr_l, fsr_r)"
   hips_ok: "valid(hip_vel_l, hip_vel_r)"
-  sensors_ok: {expr: "valid(emg, enable) and (if av then hips_ok else feet_ok)", doc: "the inputs the chosen framework needs are fresh, finite and in range"}
+  # Fallback (framework auto): an insole is unusable when invalid, or stuck: one of its
+  # clusters still for stuck_ms while the other foot moves (a standing wearer is not a fault).
+  fallback: "framework == auto"
+  moving_l: "not held(abs(back_l + front_l - prev(back_l + front_l)) <= stuck_tol, moving_ms)"
+  moving_r: "not held(abs(back_r + front_r - prev(back_r + front_r)) <= stuck_tol, moving_ms)"
+  stuck_l: "held(abs(back_l - prev(back_l)) <= stuck_tol and moving_r, stuck_ms) or held(abs(front_l - prev(front_l)) <= stuck_tol and moving_r, stuck_ms)"
+  stuck_r: "held(abs(back_r - prev(back_r)) <= stuck_tol and moving_l, stuck_ms) or held(abs(front_r - prev(front_r)) <= stuck_tol and moving_l, stuck_ms)"
+  insole_ok_l: "valid(fsr_l) and not stuck_l"
+  insole_ok_r: "valid(fsr_r) and not stuck_r"
+  insole_back_l: "held(insole_ok_l, return_ms)"
+  insole_back_r: "held(insole_ok_r, return_ms)"
+  sensors_ok: {expr: "valid(emg, enable) and (if av then hips_ok else if fallback then (insole_ok_l or hips_ok) and (insole_ok_r or hips_ok) else feet_ok)", doc: "the inputs the chosen framework needs are fresh, finite and in range (auto: each leg has its insole or the hips)"}
   tau_exo: {expr: "k_myo * clamp(emg / emg_max, 0, 1)", unit: Nm}
 
 machines:
+  # Phase source of each leg (framework auto): the hips while its insole is unusable and the
+  # hips are valid; back to the insole once it has been usable for return_ms (or at once when
+  # the hips fail while the insole is usable again).
+  src_l:
+    doc: Phase source of the left leg.
+    initial: feet
+    states: [feet, hips]
+    transitions:
+      - {from: feet, to: hips, when: "fallback and not insole_ok_l and hips_ok"}
+      - {from: hips, to: feet, when: "not fallback or insole_back_l or (insole_ok_l and not hips_ok)"}
+  src_r:
+    doc: Phase source of the right leg.
+    initial: feet
+    states: [feet, hips]
+    transitions:
+      - {from: feet, to: hips, when: "fallback and not insole_ok_r and hips_ok"}
+      - {from: hips, to: feet, when: "not fallback or insole_back_r or (insole_ok_r and not hips_ok)"}
   leg_l:
     doc: Phase of the left leg.
     initial: stance
@@ -88,10 +124,10 @@ machines:
       stance: {min_ms: debounce_ms}
       swing:  {min_ms: debounce_ms}
     transitions:
-      - {from: swing,  to: stance, when: "not av and load_l"}
-      - {from: stance, to: swing,  when: "not av and unload_l"}
-      - {from: swing,  to: stance, when: "av and cross_l"}
-      - {from: stance, to: swing,  when: "av and peak_l"}
+      - {from: swing,  to: stance, when: "not av and src_l.feet and load_l"}
+      - {from: stance, to: swing,  when: "not av and src_l.feet and unload_l"}
+      - {from: swing,  to: stance, when: "(av or src_l.hips) and cross_l"}
+      - {from: stance, to: swing,  when: "(av or src_l.hips) and peak_l"}
   leg_r:
     doc: Phase of the right leg.
     initial: stance
@@ -99,10 +135,10 @@ machines:
       stance: {min_ms: debounce_ms}
       swing:  {min_ms: debounce_ms}
     transitions:
-      - {from: swing,  to: stance, when: "not av and load_r"}
-      - {from: stance, to: swing,  when: "not av and unload_r"}
-      - {from: swing,  to: stance, when: "av and cross_r"}
-      - {from: stance, to: swing,  when: "av and peak_r"}
+      - {from: swing,  to: stance, when: "not av and src_r.feet and load_r"}
+      - {from: stance, to: swing,  when: "not av and src_r.feet and unload_r"}
+      - {from: swing,  to: stance, when: "(av or src_r.hips) and cross_r"}
+      - {from: stance, to: swing,  when: "(av or src_r.hips) and peak_r"}
   gait:
     doc: Gait state and the allocation factor of each leg.
     initial: disabled
@@ -126,6 +162,8 @@ outputs:
   k_r: {expr: "gait.k_r", range: [0, 1], ramp: {shape: ramp, on_ms: ramp_on_ms, off_ms: ramp_off_ms}, doc: "ramped allocation factor, right"}
   tau_l: {expr: "if gait.fault then 0 else k_l * tau_exo", unit: Nm, range: [0, 40], doc: "left hip torque command"}
   tau_r: {expr: "if gait.fault then 0 else k_r * tau_exo", unit: Nm, range: [0, 40], doc: "right hip torque command"}
+  source_l: {expr: "if src_l.hips then 1 else 0", range: [0, 1], doc: "phase source of the left leg: 0 its insole, 1 the hip encoders"}
+  source_r: {expr: "if src_r.hips then 1 else 0", range: [0, 1], doc: "phase source of the right leg: 0 its insole, 1 the hip encoders"}
 
 invariants:
   - {name: torque_bounded, expr: "tau_l >= 0 and tau_l <= k_myo and tau_r >= 0 and tau_r <= k_myo"}
@@ -134,6 +172,16 @@ invariants:
   - {name: swing_leg_free_r, expr: "k_swing == 0 and gait.single_stance_l and settled(k_r) -> tau_r == 0"}
   - {name: swing_leg_free_l, expr: "k_swing == 0 and gait.single_stance_r and settled(k_l) -> tau_l == 0"}
   - {name: factors_in_unit_range, expr: "k_l >= 0 and k_l <= 1 and k_r >= 0 and k_r <= 1"}
+  - {name: fallback_has_its_source, expr: "(src_l.hips or src_r.hips) and not gait.fault -> hips_ok"}
 
 safety:
   fault_bound_ms: 10
+  # Either leg's phase comes from its insole or from both hip encoders (framework auto).
+  sources:
+    leg_l: [fsr_l, [hip_vel_l, hip_vel_r]]
+    leg_r: [fsr_r, [hip_vel_l, hip_vel_r]]
+  # With ramps, a factor step of 1 (k_single 1) on the largest tau_exo (40 Nm) over the
+  # shortest ramp (20 ms) peaks at 3750 Nm/s (minjerk, 15/8 dT/T); the instant switch has no bound.
+  max_rate:
+    tau_l: {limit: 4000, when: "ramp != none"}
+    tau_r: {limit: 4000, when: "ramp != none"}

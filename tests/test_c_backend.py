@@ -144,7 +144,7 @@ int main(void)
     CHECK(p.k_myo == 10.0f);
     CHECK(carry_assist_set_param(&p, CARRY_ASSIST_PARAM_K_MYO, 40.0) == CARRY_ASSIST_OK && p.k_myo == 40.0f);
     CHECK(carry_assist_set_param(&p, CARRY_ASSIST_PARAM_FRAMEWORK, 1.5) == CARRY_ASSIST_ERANGE);
-    CHECK(carry_assist_set_param(&p, CARRY_ASSIST_PARAM_FRAMEWORK, 3.0) == CARRY_ASSIST_ERANGE);
+    CHECK(carry_assist_set_param(&p, CARRY_ASSIST_PARAM_FRAMEWORK, 4.0) == CARRY_ASSIST_ERANGE);
     CHECK(carry_assist_set_param(&p, CARRY_ASSIST_PARAM_FRAMEWORK, -1.0) == CARRY_ASSIST_ERANGE);
     CHECK(carry_assist_set_param(&p, CARRY_ASSIST_PARAM_FRAMEWORK, 2.0) == CARRY_ASSIST_OK
           && p.framework == CARRY_ASSIST_FRAMEWORK_ACTUATORS_VELOCITY);
@@ -185,7 +185,7 @@ def test_c_api_setter_and_defensive_default(tmp_path: Path) -> None:
 def test_run_c_checks_parameters_like_the_model() -> None:
     spec = load_spec(DEFAULT_SPEC)
     trace = load_trace(spec, ROOT / "python_sim" / "data" / "gaitpdb_GaCo01_01.csv").slice(0, 10)
-    for bad in ({"k_myo": 41}, {"nope": 1}, {"framework": "walking"}, {"framework": 3}, {"framework": 1.0},
+    for bad in ({"k_myo": 41}, {"nope": 1}, {"framework": "walking"}, {"framework": 4}, {"framework": 1.0},
                 {"emg_max": float("nan")}):
         with pytest.raises(ValueError) as c_err:
             run_c(spec, trace, bad)
@@ -335,7 +335,7 @@ def test_generated_c_reads_like_hand_written_code() -> None:
     assert "(x - x) == 0.0f" in source and source.count("- v__") == 0
     assert re.search(r"gs_is_finite\(v__tau_l\)", source)
     # the wildcard `not sensors_ok -> fault` comes first in every state it leaves: tested once
-    assert source.count("!gs_sig_sensors_ok(in, sig__av)") == 1
+    assert source.count("!gs_sig_sensors_ok(in, ") == 1
     # after `!in->enable` failed, no later guard of that state tests `in->enable &&` again
     for case in re.split(r"\n\s*case ", source[source.index("void carry_assist_step("):]):
         if "(!in->enable)" in case:

@@ -47,7 +47,7 @@ def test_controller_api_steps_one_tick_at_a_time() -> None:
     ctl = model.Controller(k_myo=20.0, framework="foot_sensors")
     loaded = {"fsr_l": [100.0] * 8, "fsr_r": [100.0] * 8, "hip_vel_l": 0.0, "hip_vel_r": 0.0, "emg": 0.5, "enable": True}
     out, states = ctl.step(loaded)
-    assert states == {"leg_l": "stance", "leg_r": "stance", "gait": "double_stance"}
+    assert states == {"src_l": "feet", "src_r": "feet", "leg_l": "stance", "leg_r": "stance", "gait": "double_stance"}
     assert out["tau_l"] == 5.0 and out["tau_r"] == 5.0
     out, states = ctl.step({**loaded, "emg_age_ms": 500})
     assert states["gait"] == "fault" and out["tau_l"] == 0.0

@@ -13,7 +13,7 @@ import numpy as np
 
 GENERATOR_FORMAT = 3
 SPEC_NAME = "carry_assist"
-SPEC_HASH = "0cf0339ab05472fda476f058d6af8064a6d720867016a6140d04d004e5aea762"
+SPEC_HASH = "0d9118db42aa39d868532f4e5641ae59bc8e99916112c2bd2e8b291617da197e"
 RATE_HZ = 100.0
 R = np.float32
 REAL = "float32"
@@ -30,7 +30,7 @@ INPUTS = (
 )
 # name, kind, default, lo, hi, enum members
 PARAMS = (
-    ("framework", "enum", 0.0, 0, 2, ('foot_sensors', 'foot_sensors_2', 'actuators_velocity')),
+    ("framework", "enum", 0.0, 0, 3, ('foot_sensors', 'foot_sensors_2', 'actuators_velocity', 'auto')),
     ("k_myo", "real", 10.0, 0.0, 40.0, ()),
     ("emg_max", "real", 1.0, 0.05, 1.0, ()),
     ("k_double", "real", 0.5, 0.0, 1.0, ()),
@@ -48,16 +48,22 @@ PARAMS = (
     ("hip_lp_ms", "real", 0.0, 0.0, 200.0, ()),
     ("debounce_ms", "real", 100.0, 0.0, 500.0, ()),
     ("ramp", "enum", 0.0, 0, 4, ('none', 'linear', 'smoothstep', 'minjerk', 'cosine')),
-    ("ramp_on_ms", "real", 0.0, 0.0, 500.0, ()),
-    ("ramp_off_ms", "real", 0.0, 0.0, 500.0, ()),
+    ("ramp_on_ms", "real", 100.0, 20.0, 500.0, ()),
+    ("ramp_off_ms", "real", 100.0, 20.0, 500.0, ()),
+    ("stuck_tol", "real", 1.0, 0.0, 100.0, ()),
+    ("stuck_ms", "real", 1500.0, 100.0, 10000.0, ()),
+    ("moving_ms", "real", 1000.0, 100.0, 10000.0, ()),
+    ("return_ms", "real", 1000.0, 0.0, 10000.0, ()),
 )
 MACHINES = {
+    "src_l": ('feet', 'hips'),
+    "src_r": ('feet', 'hips'),
     "leg_l": ('stance', 'swing'),
     "leg_r": ('stance', 'swing'),
     "gait": ('disabled', 'double_stance', 'single_stance_l', 'single_stance_r', 'fault'),
 }
-OUTPUTS = ('k_l', 'k_r', 'tau_l', 'tau_r')
-INVARIANTS = ('torque_bounded', 'fault_is_zero', 'disabled_settles_to_zero', 'swing_leg_free_r', 'swing_leg_free_l', 'factors_in_unit_range')
+OUTPUTS = ('k_l', 'k_r', 'tau_l', 'tau_r', 'source_l', 'source_r')
+INVARIANTS = ('torque_bounded', 'fault_is_zero', 'disabled_settles_to_zero', 'swing_leg_free_r', 'swing_leg_free_l', 'factors_in_unit_range', 'fallback_has_its_source')
 
 C_0 = R(0.0)
 C_0_008333334 = R(0.008333334)
@@ -132,32 +138,39 @@ class Params:
     """Parameter values; `set` checks the declared range and refreshes derived values."""
 
     def __init__(self) -> None:
-        self.framework = 0  # foot_sensors, spec/carry_assist.yaml:19
-        self.k_myo = R(10.0)  # spec/carry_assist.yaml:20
-        self.emg_max = R(1.0)  # spec/carry_assist.yaml:21
-        self.k_double = R(0.5)  # spec/carry_assist.yaml:22
-        self.k_single = R(0.5)  # spec/carry_assist.yaml:23
-        self.k_swing = R(0.0)  # spec/carry_assist.yaml:24
-        self.fsr_on = R(110.0)  # spec/carry_assist.yaml:25
-        self.fsr_off = R(100.0)  # spec/carry_assist.yaml:26
-        self.fsr2_on = R(0.4)  # spec/carry_assist.yaml:27
-        self.fsr2_off = R(0.2)  # spec/carry_assist.yaml:28
-        self.fsr2_avg_ms = R(1000.0)  # spec/carry_assist.yaml:29
-        self.fsr2_min = R(10.0)  # spec/carry_assist.yaml:30
-        self.hip_sign = 0  # flexion_positive, spec/carry_assist.yaml:31
-        self.stance_cross = 0  # upward, spec/carry_assist.yaml:32
-        self.peak_min = R(90.0)  # spec/carry_assist.yaml:33
-        self.hip_lp_ms = R(0.0)  # spec/carry_assist.yaml:34
-        self.debounce_ms = R(100.0)  # spec/carry_assist.yaml:35
-        self.ramp = 0  # none, spec/carry_assist.yaml:36
-        self.ramp_on_ms = R(0.0)  # spec/carry_assist.yaml:37
-        self.ramp_off_ms = R(0.0)  # spec/carry_assist.yaml:38
+        self.framework = 0  # foot_sensors, spec/carry_assist.yaml:20
+        self.k_myo = R(10.0)  # spec/carry_assist.yaml:21
+        self.emg_max = R(1.0)  # spec/carry_assist.yaml:22
+        self.k_double = R(0.5)  # spec/carry_assist.yaml:23
+        self.k_single = R(0.5)  # spec/carry_assist.yaml:24
+        self.k_swing = R(0.0)  # spec/carry_assist.yaml:25
+        self.fsr_on = R(110.0)  # spec/carry_assist.yaml:26
+        self.fsr_off = R(100.0)  # spec/carry_assist.yaml:27
+        self.fsr2_on = R(0.4)  # spec/carry_assist.yaml:28
+        self.fsr2_off = R(0.2)  # spec/carry_assist.yaml:29
+        self.fsr2_avg_ms = R(1000.0)  # spec/carry_assist.yaml:30
+        self.fsr2_min = R(10.0)  # spec/carry_assist.yaml:31
+        self.hip_sign = 0  # flexion_positive, spec/carry_assist.yaml:32
+        self.stance_cross = 0  # upward, spec/carry_assist.yaml:33
+        self.peak_min = R(90.0)  # spec/carry_assist.yaml:34
+        self.hip_lp_ms = R(0.0)  # spec/carry_assist.yaml:35
+        self.debounce_ms = R(100.0)  # spec/carry_assist.yaml:36
+        self.ramp = 0  # none, spec/carry_assist.yaml:37
+        self.ramp_on_ms = R(100.0)  # spec/carry_assist.yaml:38
+        self.ramp_off_ms = R(100.0)  # spec/carry_assist.yaml:39
+        self.stuck_tol = R(1.0)  # spec/carry_assist.yaml:43
+        self.stuck_ms = R(1500.0)  # spec/carry_assist.yaml:44
+        self.moving_ms = R(1000.0)  # spec/carry_assist.yaml:45
+        self.return_ms = R(1000.0)  # spec/carry_assist.yaml:46
         self._derive()
 
     def _derive(self) -> None:
         self.debounce_ms__ticks = _ms_to_ticks(float(self.debounce_ms))
         self.ramp_off_ms__ticks = _ms_to_ticks(float(self.ramp_off_ms))
         self.ramp_on_ms__ticks = _ms_to_ticks(float(self.ramp_on_ms))
+        self.moving_ms__ticks = _ms_to_ticks(float(self.moving_ms))
+        self.stuck_ms__ticks = _ms_to_ticks(float(self.stuck_ms))
+        self.return_ms__ticks = _ms_to_ticks(float(self.return_ms))
         self.fsr2_avg_ms__alpha = R(_alpha(float(self.fsr2_avg_ms)))
         self.hip_lp_ms__alpha = R(_alpha(float(self.hip_lp_ms)))
 
@@ -188,14 +201,17 @@ class State:
 
     def __init__(self) -> None:
         self._started = False
+        self.src_l = 0  # feet
+        self.src_r = 0  # feet
         self.leg_l = 0  # stance
         self.leg_l__ticks = 0
         self.leg_r = 0  # stance
         self.leg_r__ticks = 0
         self.gait = 0  # disabled
         self.gait__ticks = 0
-        self._prev = [C_0, C_0, C_0, C_0]
+        self._prev = [C_0, C_0, C_0, C_0, C_0, C_0, C_0, C_0, C_0, C_0]
         self._lp = [C_0, C_0, C_0, C_0, C_0, C_0]
+        self._held = [0, 0, 0, 0, 0, 0, 0, 0]
         self._ramp_y = [C_0, C_0]
         self._ramp_start = [C_0, C_0]
         self._ramp_target = [C_0, C_0]
@@ -207,180 +223,257 @@ def step(s: State, p: Params, inp: Mapping[str, Any]) -> dict[str, Any]:
     """One tick: sample inputs, signals, machines in order, then outputs (post-transition)."""
     first = not s._started
     # inputs: value, then fresh (age within the deadline), finite and within range
-    in_fsr_l = np.asarray(inp["fsr_l"], dtype=R)  # spec/carry_assist.yaml:11
+    in_fsr_l = np.asarray(inp["fsr_l"], dtype=R)  # spec/carry_assist.yaml:12
     ok_fsr_l = inp["fsr_l_age_ms"] <= 30.0 and all(0.0 <= x <= 3000.0 for x in in_fsr_l.tolist())
-    in_fsr_r = np.asarray(inp["fsr_r"], dtype=R)  # spec/carry_assist.yaml:12
+    in_fsr_r = np.asarray(inp["fsr_r"], dtype=R)  # spec/carry_assist.yaml:13
     ok_fsr_r = inp["fsr_r_age_ms"] <= 30.0 and all(0.0 <= x <= 3000.0 for x in in_fsr_r.tolist())
-    in_hip_vel_l = R(inp["hip_vel_l"])  # spec/carry_assist.yaml:13
+    in_hip_vel_l = R(inp["hip_vel_l"])  # spec/carry_assist.yaml:14
     ok_hip_vel_l = inp["hip_vel_l_age_ms"] <= 30.0 and C_M1000 <= in_hip_vel_l <= C_1000
-    in_hip_vel_r = R(inp["hip_vel_r"])  # spec/carry_assist.yaml:14
+    in_hip_vel_r = R(inp["hip_vel_r"])  # spec/carry_assist.yaml:15
     ok_hip_vel_r = inp["hip_vel_r_age_ms"] <= 30.0 and C_M1000 <= in_hip_vel_r <= C_1000
-    in_emg = R(inp["emg"])  # spec/carry_assist.yaml:15
+    in_emg = R(inp["emg"])  # spec/carry_assist.yaml:16
     ok_emg = inp["emg_age_ms"] <= 100.0 and C_0 <= in_emg <= C_1
-    in_enable = bool(inp["enable"])  # spec/carry_assist.yaml:16
+    in_enable = bool(inp["enable"])  # spec/carry_assist.yaml:17
     ok_enable = inp["enable_age_ms"] <= 100.0
     # signals, in declared order
-    sig_fs2 = p.framework == 1  # spec/carry_assist.yaml:45
-    sig_av = p.framework == 2  # spec/carry_assist.yaml:46
-    sig_back_l = in_fsr_l[0] if sig_fs2 else in_fsr_l[0] + in_fsr_l[1] + in_fsr_l[2] + in_fsr_l[3]  # spec/carry_assist.yaml:47
-    sig_front_l = in_fsr_l[6] if sig_fs2 else in_fsr_l[4] + in_fsr_l[5] + in_fsr_l[6] + in_fsr_l[7]  # spec/carry_assist.yaml:48
-    sig_back_r = in_fsr_r[0] if sig_fs2 else in_fsr_r[0] + in_fsr_r[1] + in_fsr_r[2] + in_fsr_r[3]  # spec/carry_assist.yaml:49
-    sig_front_r = in_fsr_r[6] if sig_fs2 else in_fsr_r[4] + in_fsr_r[5] + in_fsr_r[6] + in_fsr_r[7]  # spec/carry_assist.yaml:50
-    x = in_fsr_l[0] + in_fsr_l[6]  # lowpass(), spec/carry_assist.yaml:54
+    sig_fs2 = p.framework == 1  # spec/carry_assist.yaml:53
+    sig_av = p.framework == 2  # spec/carry_assist.yaml:54
+    sig_back_l = in_fsr_l[0] if sig_fs2 else in_fsr_l[0] + in_fsr_l[1] + in_fsr_l[2] + in_fsr_l[3]  # spec/carry_assist.yaml:55
+    sig_front_l = in_fsr_l[6] if sig_fs2 else in_fsr_l[4] + in_fsr_l[5] + in_fsr_l[6] + in_fsr_l[7]  # spec/carry_assist.yaml:56
+    sig_back_r = in_fsr_r[0] if sig_fs2 else in_fsr_r[0] + in_fsr_r[1] + in_fsr_r[2] + in_fsr_r[3]  # spec/carry_assist.yaml:57
+    sig_front_r = in_fsr_r[6] if sig_fs2 else in_fsr_r[4] + in_fsr_r[5] + in_fsr_r[6] + in_fsr_r[7]  # spec/carry_assist.yaml:58
+    x = in_fsr_l[0] + in_fsr_l[6]  # lowpass(), spec/carry_assist.yaml:62
     y = s._lp[0]
     lp0 = x if (first or not (y - y == 0)) else y + p.fsr2_avg_ms__alpha * (x - y)
     s._lp[0] = lp0
-    x = lp0  # lowpass(), spec/carry_assist.yaml:54
+    x = lp0  # lowpass(), spec/carry_assist.yaml:62
     y = s._lp[1]
     lp1 = x if (first or not (y - y == 0)) else y + p.fsr2_avg_ms__alpha * (x - y)
     s._lp[1] = lp1
-    sig_mean2_l = lp1  # spec/carry_assist.yaml:54
-    x = in_fsr_r[0] + in_fsr_r[6]  # lowpass(), spec/carry_assist.yaml:55
+    sig_mean2_l = lp1  # spec/carry_assist.yaml:62
+    x = in_fsr_r[0] + in_fsr_r[6]  # lowpass(), spec/carry_assist.yaml:63
     y = s._lp[2]
     lp2 = x if (first or not (y - y == 0)) else y + p.fsr2_avg_ms__alpha * (x - y)
     s._lp[2] = lp2
-    x = lp2  # lowpass(), spec/carry_assist.yaml:55
+    x = lp2  # lowpass(), spec/carry_assist.yaml:63
     y = s._lp[3]
     lp3 = x if (first or not (y - y == 0)) else y + p.fsr2_avg_ms__alpha * (x - y)
     s._lp[3] = lp3
-    sig_mean2_r = lp3  # spec/carry_assist.yaml:55
-    sig_f_on_l = _max(p.fsr2_on * sig_mean2_l, p.fsr2_min) if sig_fs2 else p.fsr_on  # spec/carry_assist.yaml:56
-    sig_f_off_l = _max(p.fsr2_off * sig_mean2_l, p.fsr2_min) if sig_fs2 else p.fsr_off  # spec/carry_assist.yaml:57
-    sig_f_on_r = _max(p.fsr2_on * sig_mean2_r, p.fsr2_min) if sig_fs2 else p.fsr_on  # spec/carry_assist.yaml:58
-    sig_f_off_r = _max(p.fsr2_off * sig_mean2_r, p.fsr2_min) if sig_fs2 else p.fsr_off  # spec/carry_assist.yaml:59
-    sig_load_l = sig_back_l > sig_f_on_l or sig_front_l > sig_f_on_l  # spec/carry_assist.yaml:64
-    sig_unload_l = sig_back_l + sig_front_l < sig_f_off_l  # spec/carry_assist.yaml:65
-    sig_load_r = sig_back_r > sig_f_on_r or sig_front_r > sig_f_on_r  # spec/carry_assist.yaml:66
-    sig_unload_r = sig_back_r + sig_front_r < sig_f_off_r  # spec/carry_assist.yaml:67
-    sig_sgn = C_1 if p.hip_sign == 0 else C_M1  # spec/carry_assist.yaml:69
-    x = sig_sgn * in_hip_vel_l  # lowpass(), spec/carry_assist.yaml:70
+    sig_mean2_r = lp3  # spec/carry_assist.yaml:63
+    sig_f_on_l = _max(p.fsr2_on * sig_mean2_l, p.fsr2_min) if sig_fs2 else p.fsr_on  # spec/carry_assist.yaml:64
+    sig_f_off_l = _max(p.fsr2_off * sig_mean2_l, p.fsr2_min) if sig_fs2 else p.fsr_off  # spec/carry_assist.yaml:65
+    sig_f_on_r = _max(p.fsr2_on * sig_mean2_r, p.fsr2_min) if sig_fs2 else p.fsr_on  # spec/carry_assist.yaml:66
+    sig_f_off_r = _max(p.fsr2_off * sig_mean2_r, p.fsr2_min) if sig_fs2 else p.fsr_off  # spec/carry_assist.yaml:67
+    sig_load_l = sig_back_l > sig_f_on_l or sig_front_l > sig_f_on_l  # spec/carry_assist.yaml:72
+    sig_unload_l = sig_back_l + sig_front_l < sig_f_off_l  # spec/carry_assist.yaml:73
+    sig_load_r = sig_back_r > sig_f_on_r or sig_front_r > sig_f_on_r  # spec/carry_assist.yaml:74
+    sig_unload_r = sig_back_r + sig_front_r < sig_f_off_r  # spec/carry_assist.yaml:75
+    sig_sgn = C_1 if p.hip_sign == 0 else C_M1  # spec/carry_assist.yaml:77
+    x = sig_sgn * in_hip_vel_l  # lowpass(), spec/carry_assist.yaml:78
     y = s._lp[4]
     lp4 = x if (first or not (y - y == 0)) else y + p.hip_lp_ms__alpha * (x - y)
     s._lp[4] = lp4
-    sig_hv_l = lp4  # spec/carry_assist.yaml:70
-    x = sig_sgn * in_hip_vel_r  # lowpass(), spec/carry_assist.yaml:71
+    sig_hv_l = lp4  # spec/carry_assist.yaml:78
+    x = sig_sgn * in_hip_vel_r  # lowpass(), spec/carry_assist.yaml:79
     y = s._lp[5]
     lp5 = x if (first or not (y - y == 0)) else y + p.hip_lp_ms__alpha * (x - y)
     s._lp[5] = lp5
-    sig_hv_r = lp5  # spec/carry_assist.yaml:71
-    new = sig_hv_r  # prev(), spec/carry_assist.yaml:73
+    sig_hv_r = lp5  # spec/carry_assist.yaml:79
+    new = sig_hv_r  # prev(), spec/carry_assist.yaml:81
     prev0 = new if first else s._prev[0]
     s._prev[0] = new
-    sig_cross_l = prev0 < C_0 and sig_hv_r >= C_0 if p.stance_cross == 0 else prev0 > C_0 and sig_hv_r <= C_0  # spec/carry_assist.yaml:73
-    new = sig_hv_l  # prev(), spec/carry_assist.yaml:74
+    sig_cross_l = prev0 < C_0 and sig_hv_r >= C_0 if p.stance_cross == 0 else prev0 > C_0 and sig_hv_r <= C_0  # spec/carry_assist.yaml:81
+    new = sig_hv_l  # prev(), spec/carry_assist.yaml:82
     prev1 = new if first else s._prev[1]
     s._prev[1] = new
-    sig_cross_r = prev1 < C_0 and sig_hv_l >= C_0 if p.stance_cross == 0 else prev1 > C_0 and sig_hv_l <= C_0  # spec/carry_assist.yaml:74
-    new = prev1  # prev(), spec/carry_assist.yaml:76
+    sig_cross_r = prev1 < C_0 and sig_hv_l >= C_0 if p.stance_cross == 0 else prev1 > C_0 and sig_hv_l <= C_0  # spec/carry_assist.yaml:82
+    new = prev1  # prev(), spec/carry_assist.yaml:84
     prev2 = new if first else s._prev[2]
     s._prev[2] = new
-    sig_peak_l = prev1 >= p.peak_min and prev1 > prev2 and sig_hv_l <= prev1  # spec/carry_assist.yaml:76
-    new = prev0  # prev(), spec/carry_assist.yaml:77
+    sig_peak_l = prev1 >= p.peak_min and prev1 > prev2 and sig_hv_l <= prev1  # spec/carry_assist.yaml:84
+    new = prev0  # prev(), spec/carry_assist.yaml:85
     prev3 = new if first else s._prev[3]
     s._prev[3] = new
-    sig_peak_r = prev0 >= p.peak_min and prev0 > prev3 and sig_hv_r <= prev0  # spec/carry_assist.yaml:77
-    sig_feet_ok = ok_fsr_l and ok_fsr_r  # spec/carry_assist.yaml:78
-    sig_hips_ok = ok_hip_vel_l and ok_hip_vel_r  # spec/carry_assist.yaml:79
-    sig_sensors_ok = ok_emg and ok_enable and (sig_hips_ok if sig_av else sig_feet_ok)  # spec/carry_assist.yaml:80
-    sig_tau_exo = p.k_myo * _clamp(in_emg / p.emg_max, C_0, C_1)  # spec/carry_assist.yaml:81
-    # machine leg_l, spec/carry_assist.yaml:84
+    sig_peak_r = prev0 >= p.peak_min and prev0 > prev3 and sig_hv_r <= prev0  # spec/carry_assist.yaml:85
+    sig_feet_ok = ok_fsr_l and ok_fsr_r  # spec/carry_assist.yaml:86
+    sig_hips_ok = ok_hip_vel_l and ok_hip_vel_r  # spec/carry_assist.yaml:87
+    sig_fallback = p.framework == 3  # spec/carry_assist.yaml:90
+    new = sig_back_l + sig_front_l  # prev(), spec/carry_assist.yaml:91
+    prev4 = new if first else s._prev[4]
+    s._prev[4] = new
+    c = s._held[0]  # held(), spec/carry_assist.yaml:91: consecutive true ticks, saturating
+    c = (c + 1 if c < U32_MAX else c) if _abs(sig_back_l + sig_front_l - prev4) <= p.stuck_tol else 0
+    s._held[0] = c
+    held0 = c > p.moving_ms__ticks
+    sig_moving_l = not held0  # spec/carry_assist.yaml:91
+    new = sig_back_r + sig_front_r  # prev(), spec/carry_assist.yaml:92
+    prev5 = new if first else s._prev[5]
+    s._prev[5] = new
+    c = s._held[1]  # held(), spec/carry_assist.yaml:92: consecutive true ticks, saturating
+    c = (c + 1 if c < U32_MAX else c) if _abs(sig_back_r + sig_front_r - prev5) <= p.stuck_tol else 0
+    s._held[1] = c
+    held1 = c > p.moving_ms__ticks
+    sig_moving_r = not held1  # spec/carry_assist.yaml:92
+    new = sig_back_l  # prev(), spec/carry_assist.yaml:93
+    prev6 = new if first else s._prev[6]
+    s._prev[6] = new
+    c = s._held[2]  # held(), spec/carry_assist.yaml:93: consecutive true ticks, saturating
+    c = (c + 1 if c < U32_MAX else c) if _abs(sig_back_l - prev6) <= p.stuck_tol and sig_moving_r else 0
+    s._held[2] = c
+    held2 = c > p.stuck_ms__ticks
+    new = sig_front_l  # prev(), spec/carry_assist.yaml:93
+    prev7 = new if first else s._prev[7]
+    s._prev[7] = new
+    c = s._held[3]  # held(), spec/carry_assist.yaml:93: consecutive true ticks, saturating
+    c = (c + 1 if c < U32_MAX else c) if _abs(sig_front_l - prev7) <= p.stuck_tol and sig_moving_r else 0
+    s._held[3] = c
+    held3 = c > p.stuck_ms__ticks
+    sig_stuck_l = held2 or held3  # spec/carry_assist.yaml:93
+    new = sig_back_r  # prev(), spec/carry_assist.yaml:94
+    prev8 = new if first else s._prev[8]
+    s._prev[8] = new
+    c = s._held[4]  # held(), spec/carry_assist.yaml:94: consecutive true ticks, saturating
+    c = (c + 1 if c < U32_MAX else c) if _abs(sig_back_r - prev8) <= p.stuck_tol and sig_moving_l else 0
+    s._held[4] = c
+    held4 = c > p.stuck_ms__ticks
+    new = sig_front_r  # prev(), spec/carry_assist.yaml:94
+    prev9 = new if first else s._prev[9]
+    s._prev[9] = new
+    c = s._held[5]  # held(), spec/carry_assist.yaml:94: consecutive true ticks, saturating
+    c = (c + 1 if c < U32_MAX else c) if _abs(sig_front_r - prev9) <= p.stuck_tol and sig_moving_l else 0
+    s._held[5] = c
+    held5 = c > p.stuck_ms__ticks
+    sig_stuck_r = held4 or held5  # spec/carry_assist.yaml:94
+    sig_insole_ok_l = ok_fsr_l and not sig_stuck_l  # spec/carry_assist.yaml:95
+    sig_insole_ok_r = ok_fsr_r and not sig_stuck_r  # spec/carry_assist.yaml:96
+    c = s._held[6]  # held(), spec/carry_assist.yaml:97: consecutive true ticks, saturating
+    c = (c + 1 if c < U32_MAX else c) if sig_insole_ok_l else 0
+    s._held[6] = c
+    held6 = c > p.return_ms__ticks
+    sig_insole_back_l = held6  # spec/carry_assist.yaml:97
+    c = s._held[7]  # held(), spec/carry_assist.yaml:98: consecutive true ticks, saturating
+    c = (c + 1 if c < U32_MAX else c) if sig_insole_ok_r else 0
+    s._held[7] = c
+    held7 = c > p.return_ms__ticks
+    sig_insole_back_r = held7  # spec/carry_assist.yaml:98
+    sig_sensors_ok = ok_emg and ok_enable and (sig_hips_ok if sig_av else (sig_insole_ok_l or sig_hips_ok) and (sig_insole_ok_r or sig_hips_ok) if sig_fallback else sig_feet_ok)  # spec/carry_assist.yaml:99
+    sig_tau_exo = p.k_myo * _clamp(in_emg / p.emg_max, C_0, C_1)  # spec/carry_assist.yaml:100
+    # machine src_l, spec/carry_assist.yaml:106
+    st_src_l = s.src_l
+    if st_src_l == 0:  # feet
+        if sig_fallback and not sig_insole_ok_l and sig_hips_ok:  # -> hips, spec/carry_assist.yaml:111: fallback and not insole_ok_l and hips_ok
+            st_src_l = 1
+    elif st_src_l == 1:  # hips
+        if not sig_fallback or sig_insole_back_l or sig_insole_ok_l and not sig_hips_ok:  # -> feet, spec/carry_assist.yaml:112: not fallback or insole_back_l or (insole_ok_l and not hips_ok)
+            st_src_l = 0
+    s.src_l = st_src_l
+    # machine src_r, spec/carry_assist.yaml:113
+    st_src_r = s.src_r
+    if st_src_r == 0:  # feet
+        if sig_fallback and not sig_insole_ok_r and sig_hips_ok:  # -> hips, spec/carry_assist.yaml:118: fallback and not insole_ok_r and hips_ok
+            st_src_r = 1
+    elif st_src_r == 1:  # hips
+        if not sig_fallback or sig_insole_back_r or sig_insole_ok_r and not sig_hips_ok:  # -> feet, spec/carry_assist.yaml:119: not fallback or insole_back_r or (insole_ok_r and not hips_ok)
+            st_src_r = 0
+    s.src_r = st_src_r
+    # machine leg_l, spec/carry_assist.yaml:120
     st_leg_l = s.leg_l
     t = s.leg_l__ticks
     t = t + 1 if t < U32_MAX else t
     if st_leg_l == 0:  # stance
-        if t >= p.debounce_ms__ticks and not sig_av and sig_unload_l:  # -> swing, spec/carry_assist.yaml:92: not av and unload_l
+        if t >= p.debounce_ms__ticks and not sig_av and st_src_l == 0 and sig_unload_l:  # -> swing, spec/carry_assist.yaml:128: not av and src_l.feet and unload_l
             st_leg_l = 1
             t = 0
-        elif t >= p.debounce_ms__ticks and sig_av and sig_peak_l:  # -> swing, spec/carry_assist.yaml:94: av and peak_l
+        elif t >= p.debounce_ms__ticks and (sig_av or st_src_l == 1) and sig_peak_l:  # -> swing, spec/carry_assist.yaml:130: (av or src_l.hips) and peak_l
             st_leg_l = 1
             t = 0
     elif st_leg_l == 1:  # swing
-        if t >= p.debounce_ms__ticks and not sig_av and sig_load_l:  # -> stance, spec/carry_assist.yaml:91: not av and load_l
+        if t >= p.debounce_ms__ticks and not sig_av and st_src_l == 0 and sig_load_l:  # -> stance, spec/carry_assist.yaml:127: not av and src_l.feet and load_l
             st_leg_l = 0
             t = 0
-        elif t >= p.debounce_ms__ticks and sig_av and sig_cross_l:  # -> stance, spec/carry_assist.yaml:93: av and cross_l
+        elif t >= p.debounce_ms__ticks and (sig_av or st_src_l == 1) and sig_cross_l:  # -> stance, spec/carry_assist.yaml:129: (av or src_l.hips) and cross_l
             st_leg_l = 0
             t = 0
     s.leg_l = st_leg_l
     s.leg_l__ticks = t
-    # machine leg_r, spec/carry_assist.yaml:95
+    # machine leg_r, spec/carry_assist.yaml:131
     st_leg_r = s.leg_r
     t = s.leg_r__ticks
     t = t + 1 if t < U32_MAX else t
     if st_leg_r == 0:  # stance
-        if t >= p.debounce_ms__ticks and not sig_av and sig_unload_r:  # -> swing, spec/carry_assist.yaml:103: not av and unload_r
+        if t >= p.debounce_ms__ticks and not sig_av and st_src_r == 0 and sig_unload_r:  # -> swing, spec/carry_assist.yaml:139: not av and src_r.feet and unload_r
             st_leg_r = 1
             t = 0
-        elif t >= p.debounce_ms__ticks and sig_av and sig_peak_r:  # -> swing, spec/carry_assist.yaml:105: av and peak_r
+        elif t >= p.debounce_ms__ticks and (sig_av or st_src_r == 1) and sig_peak_r:  # -> swing, spec/carry_assist.yaml:141: (av or src_r.hips) and peak_r
             st_leg_r = 1
             t = 0
     elif st_leg_r == 1:  # swing
-        if t >= p.debounce_ms__ticks and not sig_av and sig_load_r:  # -> stance, spec/carry_assist.yaml:102: not av and load_r
+        if t >= p.debounce_ms__ticks and not sig_av and st_src_r == 0 and sig_load_r:  # -> stance, spec/carry_assist.yaml:138: not av and src_r.feet and load_r
             st_leg_r = 0
             t = 0
-        elif t >= p.debounce_ms__ticks and sig_av and sig_cross_r:  # -> stance, spec/carry_assist.yaml:104: av and cross_r
+        elif t >= p.debounce_ms__ticks and (sig_av or st_src_r == 1) and sig_cross_r:  # -> stance, spec/carry_assist.yaml:140: (av or src_r.hips) and cross_r
             st_leg_r = 0
             t = 0
     s.leg_r = st_leg_r
     s.leg_r__ticks = t
-    # machine gait, spec/carry_assist.yaml:106
+    # machine gait, spec/carry_assist.yaml:142
     st_gait = s.gait
     t = s.gait__ticks
     t = t + 1 if t < U32_MAX else t
     if st_gait == 0:  # disabled
-        if not sig_sensors_ok:  # -> fault, spec/carry_assist.yaml:117: not sensors_ok
+        if not sig_sensors_ok:  # -> fault, spec/carry_assist.yaml:153: not sensors_ok
             st_gait = 4
             t = 0
-        elif in_enable and st_leg_l == 0 and st_leg_r == 0:  # -> double_stance, spec/carry_assist.yaml:120: enable and leg_l.stance and leg_r.stance
+        elif in_enable and st_leg_l == 0 and st_leg_r == 0:  # -> double_stance, spec/carry_assist.yaml:156: enable and leg_l.stance and leg_r.stance
             st_gait = 1
             t = 0
-        elif in_enable and st_leg_l == 0 and st_leg_r == 1:  # -> single_stance_l, spec/carry_assist.yaml:121: enable and leg_l.stance and leg_r.swing
+        elif in_enable and st_leg_l == 0 and st_leg_r == 1:  # -> single_stance_l, spec/carry_assist.yaml:157: enable and leg_l.stance and leg_r.swing
             st_gait = 2
             t = 0
-        elif in_enable and st_leg_r == 0 and st_leg_l == 1:  # -> single_stance_r, spec/carry_assist.yaml:122: enable and leg_r.stance and leg_l.swing
+        elif in_enable and st_leg_r == 0 and st_leg_l == 1:  # -> single_stance_r, spec/carry_assist.yaml:158: enable and leg_r.stance and leg_l.swing
             st_gait = 3
             t = 0
     elif st_gait == 1:  # double_stance
-        if not sig_sensors_ok:  # -> fault, spec/carry_assist.yaml:117: not sensors_ok
+        if not sig_sensors_ok:  # -> fault, spec/carry_assist.yaml:153: not sensors_ok
             st_gait = 4
             t = 0
-        elif not in_enable:  # -> disabled, spec/carry_assist.yaml:119: not enable
+        elif not in_enable:  # -> disabled, spec/carry_assist.yaml:155: not enable
             st_gait = 0
             t = 0
-        elif in_enable and st_leg_l == 0 and st_leg_r == 1:  # -> single_stance_l, spec/carry_assist.yaml:121: enable and leg_l.stance and leg_r.swing
+        elif in_enable and st_leg_l == 0 and st_leg_r == 1:  # -> single_stance_l, spec/carry_assist.yaml:157: enable and leg_l.stance and leg_r.swing
             st_gait = 2
             t = 0
-        elif in_enable and st_leg_r == 0 and st_leg_l == 1:  # -> single_stance_r, spec/carry_assist.yaml:122: enable and leg_r.stance and leg_l.swing
+        elif in_enable and st_leg_r == 0 and st_leg_l == 1:  # -> single_stance_r, spec/carry_assist.yaml:158: enable and leg_r.stance and leg_l.swing
             st_gait = 3
             t = 0
     elif st_gait == 2:  # single_stance_l
-        if not sig_sensors_ok:  # -> fault, spec/carry_assist.yaml:117: not sensors_ok
+        if not sig_sensors_ok:  # -> fault, spec/carry_assist.yaml:153: not sensors_ok
             st_gait = 4
             t = 0
-        elif not in_enable:  # -> disabled, spec/carry_assist.yaml:119: not enable
+        elif not in_enable:  # -> disabled, spec/carry_assist.yaml:155: not enable
             st_gait = 0
             t = 0
-        elif in_enable and st_leg_l == 0 and st_leg_r == 0:  # -> double_stance, spec/carry_assist.yaml:120: enable and leg_l.stance and leg_r.stance
+        elif in_enable and st_leg_l == 0 and st_leg_r == 0:  # -> double_stance, spec/carry_assist.yaml:156: enable and leg_l.stance and leg_r.stance
             st_gait = 1
             t = 0
-        elif in_enable and st_leg_r == 0 and st_leg_l == 1:  # -> single_stance_r, spec/carry_assist.yaml:122: enable and leg_r.stance and leg_l.swing
+        elif in_enable and st_leg_r == 0 and st_leg_l == 1:  # -> single_stance_r, spec/carry_assist.yaml:158: enable and leg_r.stance and leg_l.swing
             st_gait = 3
             t = 0
     elif st_gait == 3:  # single_stance_r
-        if not sig_sensors_ok:  # -> fault, spec/carry_assist.yaml:117: not sensors_ok
+        if not sig_sensors_ok:  # -> fault, spec/carry_assist.yaml:153: not sensors_ok
             st_gait = 4
             t = 0
-        elif not in_enable:  # -> disabled, spec/carry_assist.yaml:119: not enable
+        elif not in_enable:  # -> disabled, spec/carry_assist.yaml:155: not enable
             st_gait = 0
             t = 0
-        elif in_enable and st_leg_l == 0 and st_leg_r == 0:  # -> double_stance, spec/carry_assist.yaml:120: enable and leg_l.stance and leg_r.stance
+        elif in_enable and st_leg_l == 0 and st_leg_r == 0:  # -> double_stance, spec/carry_assist.yaml:156: enable and leg_l.stance and leg_r.stance
             st_gait = 1
             t = 0
-        elif in_enable and st_leg_l == 0 and st_leg_r == 1:  # -> single_stance_l, spec/carry_assist.yaml:121: enable and leg_l.stance and leg_r.swing
+        elif in_enable and st_leg_l == 0 and st_leg_r == 1:  # -> single_stance_l, spec/carry_assist.yaml:157: enable and leg_l.stance and leg_r.swing
             st_gait = 2
             t = 0
     elif st_gait == 4:  # fault
-        if t >= p.ramp_off_ms__ticks and sig_sensors_ok and not in_enable:  # -> disabled, spec/carry_assist.yaml:118: sensors_ok and not enable
+        if t >= p.ramp_off_ms__ticks and sig_sensors_ok and not in_enable:  # -> disabled, spec/carry_assist.yaml:154: sensors_ok and not enable
             st_gait = 0
             t = 0
     s.gait = st_gait
@@ -388,8 +481,8 @@ def step(s: State, p: Params, inp: Mapping[str, Any]) -> dict[str, Any]:
     out_gait_k_l = C_0 if st_gait == 0 else p.k_double if st_gait == 1 else p.k_single if st_gait == 2 else p.k_swing if st_gait == 3 else C_0
     out_gait_k_r = C_0 if st_gait == 0 else p.k_double if st_gait == 1 else p.k_swing if st_gait == 2 else p.k_single if st_gait == 3 else C_0
     # outputs, from the post-transition states
-    v = out_gait_k_l  # k_l, spec/carry_assist.yaml:125
-    # ramp, spec/carry_assist.yaml:125: a new target starts from the current value
+    v = out_gait_k_l  # k_l, spec/carry_assist.yaml:161
+    # ramp, spec/carry_assist.yaml:161: a new target starts from the current value
     if first:
         s._ramp_y[0] = s._ramp_start[0] = s._ramp_target[0] = v
     elif v != s._ramp_target[0]:
@@ -407,8 +500,8 @@ def step(s: State, p: Params, inp: Mapping[str, Any]) -> dict[str, Any]:
         s._ramp_y[0] = s._ramp_start[0] + (v - s._ramp_start[0]) * sh
     v = s._ramp_y[0]
     o_k_l = C_0 if not (v - v == 0) else (C_0 if v < C_0 else (C_1 if v > C_1 else v))
-    v = out_gait_k_r  # k_r, spec/carry_assist.yaml:126
-    # ramp, spec/carry_assist.yaml:126: a new target starts from the current value
+    v = out_gait_k_r  # k_r, spec/carry_assist.yaml:162
+    # ramp, spec/carry_assist.yaml:162: a new target starts from the current value
     if first:
         s._ramp_y[1] = s._ramp_start[1] = s._ramp_target[1] = v
     elif v != s._ramp_target[1]:
@@ -426,29 +519,37 @@ def step(s: State, p: Params, inp: Mapping[str, Any]) -> dict[str, Any]:
         s._ramp_y[1] = s._ramp_start[1] + (v - s._ramp_start[1]) * sh
     v = s._ramp_y[1]
     o_k_r = C_0 if not (v - v == 0) else (C_0 if v < C_0 else (C_1 if v > C_1 else v))
-    v = C_0 if st_gait == 4 else o_k_l * sig_tau_exo  # tau_l, spec/carry_assist.yaml:127
+    v = C_0 if st_gait == 4 else o_k_l * sig_tau_exo  # tau_l, spec/carry_assist.yaml:163
     o_tau_l = C_0 if not (v - v == 0) else (C_0 if v < C_0 else (C_40 if v > C_40 else v))
-    v = C_0 if st_gait == 4 else o_k_r * sig_tau_exo  # tau_r, spec/carry_assist.yaml:128
+    v = C_0 if st_gait == 4 else o_k_r * sig_tau_exo  # tau_r, spec/carry_assist.yaml:164
     o_tau_r = C_0 if not (v - v == 0) else (C_0 if v < C_0 else (C_40 if v > C_40 else v))
+    v = C_1 if st_src_l == 1 else C_0  # source_l, spec/carry_assist.yaml:165
+    o_source_l = C_0 if not (v - v == 0) else (C_0 if v < C_0 else (C_1 if v > C_1 else v))
+    v = C_1 if st_src_r == 1 else C_0  # source_r, spec/carry_assist.yaml:166
+    o_source_r = C_0 if not (v - v == 0) else (C_0 if v < C_0 else (C_1 if v > C_1 else v))
     s._started = True
     violated = []
-    if not (o_tau_l >= C_0 and o_tau_l <= p.k_myo and o_tau_r >= C_0 and o_tau_r <= p.k_myo):  # spec/carry_assist.yaml:131
+    if not (o_tau_l >= C_0 and o_tau_l <= p.k_myo and o_tau_r >= C_0 and o_tau_r <= p.k_myo):  # spec/carry_assist.yaml:169
         violated.append("torque_bounded")
-    if not (not st_gait == 4 or o_tau_l == C_0 and o_tau_r == C_0):  # spec/carry_assist.yaml:132
+    if not (not st_gait == 4 or o_tau_l == C_0 and o_tau_r == C_0):  # spec/carry_assist.yaml:170
         violated.append("fault_is_zero")
-    if not (not (st_gait == 0 and s._ramp_k[0] >= s._ramp_n[0] and s._ramp_k[1] >= s._ramp_n[1]) or o_tau_l == C_0 and o_tau_r == C_0):  # spec/carry_assist.yaml:133
+    if not (not (st_gait == 0 and s._ramp_k[0] >= s._ramp_n[0] and s._ramp_k[1] >= s._ramp_n[1]) or o_tau_l == C_0 and o_tau_r == C_0):  # spec/carry_assist.yaml:171
         violated.append("disabled_settles_to_zero")
-    if not (not (p.k_swing == C_0 and st_gait == 2 and s._ramp_k[1] >= s._ramp_n[1]) or o_tau_r == C_0):  # spec/carry_assist.yaml:134
+    if not (not (p.k_swing == C_0 and st_gait == 2 and s._ramp_k[1] >= s._ramp_n[1]) or o_tau_r == C_0):  # spec/carry_assist.yaml:172
         violated.append("swing_leg_free_r")
-    if not (not (p.k_swing == C_0 and st_gait == 3 and s._ramp_k[0] >= s._ramp_n[0]) or o_tau_l == C_0):  # spec/carry_assist.yaml:135
+    if not (not (p.k_swing == C_0 and st_gait == 3 and s._ramp_k[0] >= s._ramp_n[0]) or o_tau_l == C_0):  # spec/carry_assist.yaml:173
         violated.append("swing_leg_free_l")
-    if not (o_k_l >= C_0 and o_k_l <= C_1 and o_k_r >= C_0 and o_k_r <= C_1):  # spec/carry_assist.yaml:136
+    if not (o_k_l >= C_0 and o_k_l <= C_1 and o_k_r >= C_0 and o_k_r <= C_1):  # spec/carry_assist.yaml:174
         violated.append("factors_in_unit_range")
+    if not (not ((st_src_l == 1 or st_src_r == 1) and not st_gait == 4) or sig_hips_ok):  # spec/carry_assist.yaml:175
+        violated.append("fallback_has_its_source")
     return {
         "k_l": o_k_l,
         "k_r": o_k_r,
         "tau_l": o_tau_l,
         "tau_r": o_tau_r,
+        "source_l": o_source_l,
+        "source_r": o_source_r,
         "violated": violated,
     }
 
