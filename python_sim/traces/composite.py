@@ -38,7 +38,6 @@ import numpy as np
 
 from gaitspec import ir
 from gaitspec.errors import UsageError
-from gaitspec.sim.evaluation.gaitstats import contact_mask, edges
 from gaitspec.sim.traces.trace import Trace
 from gaitspec.sim.traces.tracefile import bundled_recording, load_trace
 
@@ -66,6 +65,15 @@ class Provenance:
                          f"velocity scale {self.ratio[s][0]:.2f}-{self.ratio[s][1]:.2f}" for s in ("l", "r"))
         return (f"composite: insoles of {self.insoles}, hip velocity of {self.hips} time-warped "
                 f"stride by stride onto its heel contacts ({legs})")
+
+
+def _heel_contacts(contact: np.ndarray) -> np.ndarray:
+    """Ticks where a 0/1 contact column rises (NaN reads as unloaded), the first tick loaded.
+
+    The same edges as gaitspec.sim.evaluation.gaitstats.edges, which this layer may not import."""
+    c = np.nan_to_num(np.asarray(contact, dtype=np.float64), nan=0.0) > 0.5
+    out: np.ndarray = np.flatnonzero(~c[:-1] & c[1:]) + 1
+    return out
 
 
 def _read_hips(path: Path) -> dict[str, np.ndarray]:
@@ -117,8 +125,8 @@ def composite_trace(spec: ir.Spec, insoles: str | Path = PAIRS[0][0], hips: str 
     for leg, contact, hip in _LEGS:
         if contact not in trace.reference:
             raise UsageError(f"{ins_path}: no reference column '{contact}' to find its strides")
-        on = edges(contact_mask(trace.reference[contact]))[0]
-        hip_on = edges(contact_mask(raw[contact]))[0]
+        on = _heel_contacts(trace.reference[contact])
+        hip_on = _heel_contacts(raw[contact])
         if len(on) < 2 or len(hip_on) < 2:
             raise UsageError(f"{ins_path if len(on) < 2 else hip_path}: fewer than two heel contacts of leg {leg}")
         cols, scale = _warp(trace.time_s, trace.time_s[on], raw["time_s"], raw["time_s"][hip_on],
