@@ -11,7 +11,7 @@
  *   2  count+1 ticks, 1 byte: the time between them (0: one period, else n * 250 us)
  *   3  count+1 ticks of a walk: both insoles (2 pages each), both drives, EMG and enable, from
  *      5 bytes (left and right loads as nibbles, EMG, hip velocity, enable bit), a tick each
- *   4  a parameter request: 1 byte index (mod 24), 4 bytes float32 value
+ *   4  a parameter request: 1 byte index (mod 28), 4 bytes float32 value
  *   5  a fault from the port: 1 byte (OVERRUN, TRANSPORT, BAD_FRAME bits)
  *   6  a SYNC frame, then a tick at the SYNC's time
  *   7  a clock jump: 4 bytes added to the clock (wrap-around included)
@@ -282,7 +282,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
             break;
         }
         case 4: {
-            const uint16_t index = (uint16_t)(next(&r) % 24u);
+            const uint16_t index = (uint16_t)(next(&r) % (CARRY_ASSIST_N_PARAMS + 4u));
             const uint32_t value = next32(&r);
             frame(&f, CARRY_ASSIST_DBC_PARAM_SET_FRAME_ID, CARRY_ASSIST_DBC_PARAM_SET_LENGTH);
             put_bits(f.data, 0, 16, index);

@@ -6,8 +6,8 @@
  * enable held or released. A violation traps.
  *
  * Input: operations, an opcode byte (low 3 bits: what; high 5 bits: a count) then operands:
- *   0  a ParamSet frame: index (1 byte mod 24; 0xFF: 2 raw bytes follow), then a value (below)
- *   1  the double setter and the float setter directly: index byte (mod 24), a value
+ *   0  a ParamSet frame: index (1 byte mod 28; 0xFF: 2 raw bytes follow), then a value (below)
+ *   1  the double setter and the float setter directly: index byte (mod 28), a value
  *   2  count+1 ticks of a walk with fresh sensors, 1 byte: bit 0 the enable, bits 1-7 EMG
  *   3  count+1 copies of one ParamSet frame in a row (past the queue's bound)
  *   4  an enable frame alone (bit 0 of 1 byte), then a tick
@@ -32,13 +32,15 @@
 #include "carry_assist_dbc.h"
 #include "gs_core.h"
 
-#define N_INDEX 24u /* 20 parameters, 4 unknown indices */
+#define N_INDEX (CARRY_ASSIST_N_PARAMS + 4u) /* the parameters, 4 unknown indices */
 
 /* The default spec's parameter ranges by index; members > 0: an enum of that many members. */
-static const double lo[CARRY_ASSIST_N_PARAMS] = {0, 0, 0.05, 0, 0, 0, 0, 0, 0, 0, 100, 0, 0, 0, 0, 0, 0, 0, 0, 0};
-static const double hi[CARRY_ASSIST_N_PARAMS] = {2, 40, 1, 1, 1, 1, 1000, 1000, 2, 2, 10000, 1000, 1, 1, 500, 200,
-                                                 500, 4, 500, 500};
-static const uint8_t members[CARRY_ASSIST_N_PARAMS] = {3, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 2, 2, 0, 0, 0, 5, 0, 0};
+static const double lo[CARRY_ASSIST_N_PARAMS] = {0, 0, 0.05, 0, 0, 0, 0, 0, 0, 0, 100, 0, 0, 0, 0, 0, 0, 0, 20, 20,
+                                                 0, 100, 100, 0};
+static const double hi[CARRY_ASSIST_N_PARAMS] = {3, 40, 1, 1, 1, 1, 1000, 1000, 2, 2, 10000, 1000, 1, 1, 500, 200,
+                                                 500, 4, 500, 500, 100, 10000, 10000, 10000};
+static const uint8_t members[CARRY_ASSIST_N_PARAMS] = {4, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 2, 2, 0, 0, 0, 5, 0, 0,
+                                                       0, 0, 0, 0};
 
 static bool valid(uint16_t index, double v)
 {

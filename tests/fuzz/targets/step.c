@@ -16,13 +16,15 @@
  *      instead overwrite a leg's or the gait machine's state byte with the second byte (a
  *      corrupted state: the step's defensive default must take it to a state of the machine)
  *   6  a raw value: 1 byte field (mod 19: 16 FSRs, 2 hips, EMG), 4 bytes float (NaN, inf, huge)
- *   7  a parameter through the setter: 1 byte index (mod 24: 20..23 are unknown), 1 byte
+ *   7  a parameter through the setter: 1 byte index (mod 28: 24..27 are unknown), 1 byte
  *      encoding, then its value bytes (see set_param below)
  * Invariants after every tick (docs/semantics.md, the spec's invariants):
  *   - every output finite; k_l, k_r within [0, 1]; tau_l, tau_r within [0, K_myo in effect];
  *   - a needed input stale, NaN or out of range: the gait machine is in fault this tick;
  *   - in fault the torque is zero; disabled with both ramps settled: zero;
- *   - the machines hold one of their states.
+ *   - the machines hold one of their states;
+ *   - a leg's phase source is the hips only in auto, and there only while the hips are valid or
+ *     the gait is in fault; the source outputs say which.
  */
 #include <stddef.h>
 #include <stdint.h>
@@ -49,9 +51,10 @@ static double next_double(reader *r)
 }
 
 /* Ranges of the parameters, by index (enums: 0..members-1), for the in-range encodings. */
-static const double lo[CARRY_ASSIST_N_PARAMS] = {0, 0, 0.05, 0, 0, 0, 0, 0, 0, 0, 100, 0, 0, 0, 0, 0, 0, 0, 0, 0};
-static const double hi[CARRY_ASSIST_N_PARAMS] = {2, 40, 1, 1, 1, 1, 1000, 1000, 2, 2, 10000, 1000, 1, 1, 500, 200,
-                                                 500, 4, 500, 500};
+static const double lo[CARRY_ASSIST_N_PARAMS] = {0, 0, 0.05, 0, 0, 0, 0, 0, 0, 0, 100, 0, 0, 0, 0, 0, 0, 0, 20, 20,
+                                                 0, 100, 100, 0};
+static const double hi[CARRY_ASSIST_N_PARAMS] = {3, 40, 1, 1, 1, 1, 1000, 1000, 2, 2, 10000, 1000, 1, 1, 500, 200,
+                                                 500, 4, 500, 500, 100, 10000, 10000, 10000};
 
 /* A parameter request: encoding (mod 8) 0 a raw float, 1 a raw double, 2 a member index or small
  * integer (a byte), 3 a point of the range (a byte: 0 is lo, 255 hi), 4 a special value (NaN,
@@ -61,7 +64,7 @@ static const double hi[CARRY_ASSIST_N_PARAMS] = {2, 40, 1, 1, 1, 1, 1000, 1000, 
 static void set_param(reader *r, carry_assist_params *p)
 {
     static const double special[8] = {0.0, 0.0, 0.0, -0.0, 1e300, 1e-310, 0.0, 0.0};
-    const uint8_t raw_id = (uint8_t)(next(r) % 24u);
+    const uint8_t raw_id = (uint8_t)(next(r) % (CARRY_ASSIST_N_PARAMS + 4u));
     const uint8_t enc = (uint8_t)(next(r) % 8u);
     const size_t k = raw_id < CARRY_ASSIST_N_PARAMS ? raw_id : 0u;
     double v;
@@ -131,19 +134,56 @@ static void insole(float *fsr, uint8_t b)
 
 static bool in_range(float x, float l, float h) { return x >= l && x <= h; }
 
-/* The spec's sensors_ok, from the inputs: what the chosen framework needs is valid. */
+/* The spec's sensors_ok as far as validity decides it: what the chosen framework needs is valid.
+ * In auto a leg needs its insole or both hips; a stuck insole (a judgement over time, not over
+ * one tick's inputs) can fault beyond this, so a fault is required here only where validity
+ * alone leaves a leg without a source. */
 static bool sensors_ok(const carry_assist_params *p, const carry_assist_inputs *in)
 {
-    bool feet = in->fsr_l_age_ms <= 30u && in->fsr_r_age_ms <= 30u;
+    bool feet_l = in->fsr_l_age_ms <= 30u, feet_r = in->fsr_r_age_ms <= 30u;
     int i;
     for (i = 0; i < 8; i++) {
-        feet = feet && in_range(in->fsr_l[i], 0.0f, 3000.0f) && in_range(in->fsr_r[i], 0.0f, 3000.0f);
+        feet_l = feet_l && in_range(in->fsr_l[i], 0.0f, 3000.0f);
+        feet_r = feet_r && in_range(in->fsr_r[i], 0.0f, 3000.0f);
     }
     const bool hips = in->hip_vel_l_age_ms <= 30u && in->hip_vel_r_age_ms <= 30u
                       && in_range(in->hip_vel_l, -1000.0f, 1000.0f) && in_range(in->hip_vel_r, -1000.0f, 1000.0f);
     const bool emg = in->emg_age_ms <= 100u && in_range(in->emg, 0.0f, 1.0f);
     const bool enable = in->enable_age_ms <= 100u;
-    return emg && enable && (p->framework == CARRY_ASSIST_FRAMEWORK_ACTUATORS_VELOCITY ? hips : feet);
+    bool need;
+    switch (p->framework) {
+    case CARRY_ASSIST_FRAMEWORK_ACTUATORS_VELOCITY:
+        need = hips;
+        break;
+    case CARRY_ASSIST_FRAMEWORK_AUTO:
+        need = (feet_l || hips) && (feet_r || hips);
+        break;
+    default:
+        need = feet_l && feet_r;
+        break;
+    }
+    return emg && enable && need;
+}
+
+/* A leg's phase source: the hips only in auto, and there only with valid hips unless the gait
+ * is in fault (the spec's invariant fallback_has_its_source). */
+static void check_sources(const carry_assist_state *s, const carry_assist_params *p, const carry_assist_inputs *in,
+                          const carry_assist_outputs *o)
+{
+    const bool hips = in->hip_vel_l_age_ms <= 30u && in->hip_vel_r_age_ms <= 30u
+                      && in_range(in->hip_vel_l, -1000.0f, 1000.0f) && in_range(in->hip_vel_r, -1000.0f, 1000.0f);
+    CHECK(s->src_l <= CARRY_ASSIST_SRC_L_HIPS && s->src_r <= CARRY_ASSIST_SRC_R_HIPS);
+    CHECK(o->source_l == (s->src_l == CARRY_ASSIST_SRC_L_HIPS ? 1.0f : 0.0f));
+    CHECK(o->source_r == (s->src_r == CARRY_ASSIST_SRC_R_HIPS ? 1.0f : 0.0f));
+    if (p->framework != CARRY_ASSIST_FRAMEWORK_AUTO) {
+        CHECK(s->src_l == CARRY_ASSIST_SRC_L_FEET && s->src_r == CARRY_ASSIST_SRC_R_FEET);
+    }
+    if (s->src_l == CARRY_ASSIST_SRC_L_HIPS || s->src_r == CARRY_ASSIST_SRC_R_HIPS) {
+        CHECK(hips || s->gait == CARRY_ASSIST_GAIT_FAULT);
+        if (s->gait != CARRY_ASSIST_GAIT_FAULT && (o->tau_l > 0.0f || o->tau_r > 0.0f)) {
+            CHECK(hips); /* fuzz-reach: fallback_assisting */
+        }
+    }
 }
 
 static bool finite(float x) { return (x - x) == 0.0f; }
@@ -287,6 +327,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
             const uint8_t gait_before = s.gait;
             carry_assist_step(&s, &p, &in, &o);
             check_tick(&s, &p, &in, &o, gait_before);
+            check_sources(&s, &p, &in, &o);
             check_rearm(&s, &in, &o, &after_fault);
         }
     }
