@@ -62,6 +62,7 @@ def test_demo_runs_on_the_bundled_recordings(tmp_path: Path) -> None:
     for name in ("gaitpdb_GaCo01_01", "gaitpdb_GaCo03_01", "gaitprint_healthy_young", "gaitprint_healthy_middle"):
         assert name in proc.stdout
     assert "actuators velocity" in proc.stdout and "2 FSRs per foot" in proc.stdout
+    assert "sensor fallback (framework auto)" in proc.stdout and (tmp_path / "fallback.png").stat().st_size > 0
 
 
 def test_simulate_with_the_c_backend_matches_python(tmp_path: Path) -> None:
