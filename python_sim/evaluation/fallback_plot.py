@@ -61,13 +61,13 @@ def _shade(ax: Axes, fault_s: tuple[float, float], lo: float, hi: float) -> None
         ax.axvspan(a, b, color="0.85", zorder=0, lw=0)
 
 
-def plot_fallback(path: Path, fr: FallbackRuns, half_width_s: float = 4.0) -> Path:
-    """Write the figure to `path` and return it."""
+def plot_fallback(path: Path, fr: FallbackRuns, walk: str = "", half_width_s: float = 4.0) -> Path:
+    """Write the figure to `path` and return it; `walk` names the walk in the title (default: the trace's source)."""
     trace, auto = fr.trace, fr.runs["auto"]
     t = trace.time_s
     centres = (("failure", fr.fault_s[0]), ("insole's return", fr.fault_s[1]))
     gait_names = auto.state_names["gait"]
-    fig, axes = plt.subplots(5, 2, figsize=(13, 11), sharex="col",
+    fig, axes = plt.subplots(5, 2, figsize=(13, 11), sharex="col", sharey="row",
                              gridspec_kw={"height_ratios": [0.8, 1.0, 1.2, 1.6, 1.6]})
     for col, (what, centre) in enumerate(centres):
         w = _window(t, centre, half_width_s)
@@ -109,8 +109,8 @@ def plot_fallback(path: Path, fr: FallbackRuns, half_width_s: float = 4.0) -> Pa
                 ax[row].set_ylabel(f"{out} (Nm)")
         ax[4].set_xlabel("time (s)")
         ax[4].set_xlim(lo, hi)
-        if col:  # the same categories as the left column's
-            for a in ax[:3]:
+        if col:  # each row shares the left column's scale
+            for a in ax:
                 a.tick_params(labelleft=False)
     axes[0, 0].set_ylabel("phase source")
     axes[1, 0].set_ylabel("phase\n(filled: stance,\nline: reference)", fontsize=9)
@@ -121,7 +121,7 @@ def plot_fallback(path: Path, fr: FallbackRuns, half_width_s: float = 4.0) -> Pa
     fig.legend(handles + h0, labels + l0, loc="lower center", ncol=5, fontsize=9, frameon=False)
     side = "left" if fr.leg == "l" else "right"
     fig.suptitle(f"Sensor fallback: the {side} insole fails from {fr.fault_s[0]:.2f} s to {fr.fault_s[1]:.2f} s "
-                 f"(shaded), {trace.source or 'walk'}", fontsize=11)
+                 f"(shaded), {walk or trace.source or 'a walk'}", fontsize=11)
     # Fixed margins: tight_layout measures every tick label of the 10 panels (seconds here).
     fig.subplots_adjust(left=0.09, right=0.985, top=0.93, bottom=0.08, hspace=0.12, wspace=0.06)
     path.parent.mkdir(parents=True, exist_ok=True)
