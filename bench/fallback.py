@@ -176,20 +176,25 @@ def _f(a: tuple[float | None, float | None, int], fmt: str = ".0f", scale: float
 
 
 def format_rows(rs: list[dict[str, Any]]) -> str:
-    head = ("| source | kind | cases | switch ms | return ms | F1 % during: auto | foot_sensors | F1 % on the hips | insole, same ticks | "
-            "timing on the hips ms | insole | assist kept % | fault-to-zero %: window | after | "
-            "fault ms (auto) | step Nm, no ramp: switch | no fault | minjerk: switch | no fault |")
-    lines = [head, "|" + "---|" * (head.count("|") - 1)]
-    for r in rs:
-        lines.append(
-            f"| {r['source']} | {r['kind']} | {r['cases']} | {_f(r['switch_ms'])} | {_f(r['return_ms'])} | "
-            f"{_f(r['f1_during'], scale=100)} | {_f(r['f1_during_fault_to_zero'], scale=100)} | {_f(r['f1_hips'], scale=100)} | {_f(r['f1_hips_no_fault'], scale=100)} | "
-            f"{_f(r['timing_hips_mean_ms'], '+.0f')} | {_f(r['timing_hips_no_fault_mean_ms'], '+.0f')} | "
-            f"{_f(r['assist_kept'], scale=100)} | {_f(r['assist_fault_to_zero'], scale=100)} | "
-            f"{_f(r['assist_fault_to_zero_after'], scale=100)} | {_f(r['fault_state_ms_auto'])} | "
-            f"{_f(r['step_nm_none'], '.2f')} | {_f(r['no_fault_step_nm_none'], '.2f')} | "
-            f"{_f(r['step_nm_minjerk'], '.2f')} | {_f(r['no_fault_step_nm_minjerk'], '.2f')} |")
-    return "\n".join(lines)
+    """Two Markdown tables: switching and accuracy; assistance and torque steps."""
+    def table(head: str, cells: Callable[[dict[str, Any]], list[str]]) -> list[str]:
+        out = [head, "|" + "---|" * (head.count("|") - 1)]
+        out += ["| " + " | ".join([r["source"], r["kind"], str(r["cases"]), *cells(r)]) + " |" for r in rs]
+        return out
+
+    first = table("| source | kind | cases | switch ms | return ms | F1 % during: auto | foot_sensors | "
+                  "F1 % on the hips | insole, same ticks | timing on the hips ms | insole |",
+                  lambda r: [_f(r["switch_ms"]), _f(r["return_ms"]), _f(r["f1_during"], scale=100),
+                             _f(r["f1_during_fault_to_zero"], scale=100), _f(r["f1_hips"], scale=100),
+                             _f(r["f1_hips_no_fault"], scale=100), _f(r["timing_hips_mean_ms"], "+.0f"),
+                             _f(r["timing_hips_no_fault_mean_ms"], "+.0f")])
+    second = table("| source | kind | cases | assist kept % | fault-to-zero %: window | after | fault state ms (auto) | "
+                   "step Nm, no ramp: switch | no fault | minjerk: switch | no fault |",
+                   lambda r: [_f(r["assist_kept"], scale=100), _f(r["assist_fault_to_zero"], scale=100),
+                              _f(r["assist_fault_to_zero_after"], scale=100), _f(r["fault_state_ms_auto"]),
+                              _f(r["step_nm_none"], ".2f"), _f(r["no_fault_step_nm_none"], ".2f"),
+                              _f(r["step_nm_minjerk"], ".2f"), _f(r["no_fault_step_nm_minjerk"], ".2f")])
+    return "\n".join([*first, "", *second])
 
 
 def composite_check(spec: ir.Spec, runner: Runner) -> list[dict[str, Any]]:

@@ -41,7 +41,8 @@ from gaitspec.errors import UsageError
 from gaitspec.sim.traces.trace import Trace
 from gaitspec.sim.traces.tracefile import bundled_recording, load_trace
 
-# The bundled pairs: each gaitpdb walk with a GaitPrint walk of the closest cadence first.
+# The bundled pairs, both GaitPrint walks used: GaCo02, whose strides are the shortest (1.10 s
+# median), with the middle-aged walk (0.89 s), GaCo01 and GaCo03 (1.23 s) with the young (1.13 s).
 PAIRS = (
     ("gaitpdb_GaCo01_01.csv", "gaitprint_healthy_young.csv"),
     ("gaitpdb_GaCo02_01.csv", "gaitprint_healthy_middle.csv"),
