@@ -256,6 +256,8 @@ static void status_frame(const carry_assist_can_status *st, gs_frame *f)
     m.fault_bits = carry_assist_dbc_status_fault_bits_encode(sat((double)(st->fault_bits & 0xFFu), 0.0, 255.0));
     m.tick = carry_assist_dbc_status_tick_encode(sat((double)(st->tick & 0xFFFFu), 0.0, 65535.0));
     m.spec_hash = carry_assist_dbc_status_spec_hash_encode(sat((double)CARRY_ASSIST_CAN_SPEC_HASH32, 0.0, 4294967295.0));
+    m.source_l = carry_assist_dbc_status_source_l_encode(sat((double)st->out_source_l, 0.0, 1.0));
+    m.source_r = carry_assist_dbc_status_source_r_encode(sat((double)st->out_source_r, 0.0, 1.0));
     frame_start(f, CARRY_ASSIST_DBC_STATUS_FRAME_ID, CARRY_ASSIST_DBC_STATUS_LENGTH);
     (void)carry_assist_dbc_status_pack(f->data, &m, sizeof f->data);
 }
@@ -272,8 +274,8 @@ static void heartbeat_frame(const carry_assist_can_status *st, uint8_t state, gs
 
 void carry_assist_can_status_outputs(const carry_assist_outputs *out, carry_assist_can_status *st)
 {
-    (void)out;
-    (void)st;
+    st->out_source_l = out->source_l;
+    st->out_source_r = out->source_r;
 }
 
 size_t carry_assist_can_tx(const carry_assist_outputs *out, const carry_assist_can_status *st, gs_frame *frames, size_t cap)

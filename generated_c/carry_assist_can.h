@@ -75,6 +75,8 @@ typedef struct {
     uint8_t gait_state;  /* state index of machine `gait` */
     uint32_t fault_bits; /* CARRY_ASSIST_CAN_FAULT_* */
     uint32_t tick;       /* tick counter */
+    carry_assist_real out_source_l; /* output source_l, sent as Status.SourceL */
+    carry_assist_real out_source_r; /* output source_r, sent as Status.SourceR */
 } carry_assist_can_status;
 
 /* Latest received values (physical, spec units) and their arrival times. */

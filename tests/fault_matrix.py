@@ -7,7 +7,9 @@ runtime, and writes or checks the table of docs/robustness.md (`table`).
 
 Reaction times are counted in ticks from the injection tick (the first tick whose frames carry
 the fault, or the first tick a withheld frame was due) to the first tick whose commands are
-the safe ones (zero torque) with the fault's status bit; in SYNC mode they are exact.
+the safe ones (zero torque) with the fault's status bit; in SYNC mode they are exact. The
+sensor-fallback rows (framework `auto`) expect no fault: their time runs to the first status
+whose source bit (SourceL, the output source_l) says the leg changed source.
 """
 
 from __future__ import annotations
@@ -30,7 +32,7 @@ class Row:
     injection: str
     reaction: str  # the expected reaction: safe state, status bit, gait state, recovery
     scenario: str  # how tests/test_fault_matrix.py runs it
-    bound: tuple[str, ...] = ("0",)  # terms summed: "fresh_ms:INPUT", "fault_bound_ms", "tick", "0"
+    bound: tuple[str, ...] = ("0",)  # terms summed: "fresh_ms:INPUT", "param:NAME" (its default, ms), "fault_bound_ms", "tick", "0"
     bits: tuple[str, ...] = ()  # status bits the reaction raises (none: no fault)
     framework: str = "foot_sensors"
     binding: str = "own"  # the CAN binding: own drive frames, or "ak" (both hips AK80-9 in MIT mode)
@@ -41,12 +43,20 @@ class Row:
 
 
 def bound_ms(row: Row, spec: ir.Spec) -> float:
+    return terms_ms(row.bound, spec)
+
+
+def terms_ms(terms: tuple[str, ...], spec: ir.Spec) -> float:
+    """The sum of bound terms (Row.bound) in ms."""
     period_ms = 1000.0 / spec.rate_hz
     total = 0.0
-    for term in row.bound:
+    for term in terms:
         if term.startswith("fresh_ms:"):
             name = term.split(":", 1)[1]
             total += next(i.fresh_ms for i in spec.inputs if i.name == name)
+        elif term.startswith("param:"):
+            name = term.split(":", 1)[1]
+            total += float(next(p.default for p in spec.params if p.name == name))
         elif term == "fault_bound_ms":
             assert spec.fault_bound_ms is not None, "the spec declares no safety.fault_bound_ms"
             total += spec.fault_bound_ms
@@ -58,12 +68,17 @@ def bound_ms(row: Row, spec: ir.Spec) -> float:
 
 
 def bound_ticks(row: Row, spec: ir.Spec) -> int:
-    return ms_to_ticks(bound_ms(row, spec), spec.rate_hz)
+    return terms_ticks(row.bound, spec)
+
+
+def terms_ticks(terms: tuple[str, ...], spec: ir.Spec) -> int:
+    return ms_to_ticks(terms_ms(terms, spec), spec.rate_hz)
 
 
 def bound_text(row: Row, spec: ir.Spec) -> str:
     words = {"fault_bound_ms": "fault_bound_ms", "tick": "1 tick", "0": "0"}
-    terms = [f"fresh_ms({t.split(':', 1)[1]})" if t.startswith("fresh_ms:") else words.get(t, t) for t in row.bound]
+    terms = [f"fresh_ms({t.split(':', 1)[1]})" if t.startswith("fresh_ms:") else t.split(":", 1)[1] if t.startswith("param:")
+             else words.get(t, t) for t in row.bound]
     ms = bound_ms(row, spec)
     return f"{' + '.join(terms)} = {ms:g} ms ({bound_ticks(row, spec)} ticks)" if ms else "same tick (0 ticks)"
 
@@ -165,14 +180,14 @@ ROWS: list[Row] = [
         "refused, acked -2 (ERANGE) with the value in effect, PARAM_REFUSED for that tick; torque unaffected", "param",
         bits=(PARAM_REFUSED,), how={"param": "k_myo", "value": float("nan"), "rc": -2}),
     Row("stuck_fsr_loaded", "stuck FSR (in range)", "fsr_l held at 400 N on every sensor for 150 ticks (1.5 strides)",
-        "no detection in this spec (a stuck in-range value is valid): the left leg stays in stance, so once its "
-        "debounce has passed the gait is only double_stance or single_stance_l; each torque within "
-        "max(k_double, k_single) x tau_exo, no fault bit; detection belongs to the sensor-fallback work", "values",
-        how={"set": {"fsr_l": [400.0] * 8}, "ticks": 150, "only": ("double_stance", "single_stance_l")}),
+        "not detected in foot_sensors (a stuck in-range value is valid there; `auto` detects it, see "
+        "insole_stuck_auto): the left leg stays in stance, so once its debounce has passed the gait is only "
+        "double_stance or single_stance_l; each torque within max(k_double, k_single) x tau_exo, no fault bit",
+        "values", how={"set": {"fsr_l": [400.0] * 8}, "ticks": 150, "only": ("double_stance", "single_stance_l")}),
     Row("stuck_fsr_unloaded", "stuck FSR at zero (in range)", "fsr_l held at 0 N for 150 ticks",
-        "no detection: the left leg stays in swing; while both legs swing the gait holds its state, then it stays "
-        "in single_stance_r (left torque k_swing x tau_exo = 0) from the right foot's next stance on; no fault "
-        "bit, torque within the allocation bound", "values",
+        "not detected in foot_sensors: the left leg stays in swing; while both legs swing the gait holds its "
+        "state, then it stays in single_stance_r (left torque k_swing x tau_exo = 0) from the right foot's next "
+        "stance on; no fault bit, torque within the allocation bound", "values",
         how={"set": {"fsr_l": [0.0] * 8}, "ticks": 150, "from": "single_stance_r", "only": ("single_stance_r",)}),
     Row("saturated_emg", "saturated EMG", "EMG at the top of its range (1.0) for 40 ticks",
         "none: tau_exo = K_myo, each torque its factor x K_myo and at most K_myo, no fault bit", "values",
@@ -187,6 +202,36 @@ ROWS: list[Row] = [
         "gait `fault`, zero torque, STEP_FAULT in the same tick, held after the spike until the enable is "
         "released", "values", bits=(STEP,), framework="actuators_velocity",
         how={"set": {"hip_vel_r": -1900.0}, "ticks": 1}),
+    # ---- sensor fallback (framework auto): an insole unusable, the hips valid
+    Row("insole_stops_auto", "fsr_l stream stops (auto)", "fsr_l frames no longer sent mid-walk; the hips valid",
+        "no fault: SourceL set (the left leg on the hip-encoder rules) once the age passes fresh_ms, SourceR "
+        "stays 0; no fault bit, torque continues (as the model)", "source", bound=("fresh_ms:fsr_l", "tick"),
+        framework="auto", how={"kind": "stop", "input": "fsr_l", "output": "source_l"}),
+    Row("insole_nan_auto", "NaN insole value (auto)", "NaN fsr_l sensor 3 into the step's inputs for 20 ticks",
+        "no fault: SourceL set in the same tick; no fault bit, torque continues, the NaN never reaches it",
+        "source_nan", framework="auto", how={"output": "source_l"}, only=("host",),
+        not_run="cannot arrive: every input signal of the DBC is an integer; the same compiled step is fed NaN "
+                "in the host column"),
+    Row("insole_out_of_range_auto", "out-of-range insole value (auto)",
+        "fsr_l sensor 6 at 3500 N (spec range [0, 3000]) for 20 ticks",
+        "no fault: SourceL set in the same tick; no fault bit, torque continues", "source",
+        framework="auto", how={"kind": "values", "set": {"fsr_l[5]": 3500.0}, "ticks": 20, "output": "source_l"}),
+    Row("insole_stuck_auto", "stuck insole (auto)", "fsr_l frames constant (every sensor 400 N) from the tick the "
+        "left foot is loaded, the right foot walking", "no fault: SourceL set once a cluster has been still for "
+        "stuck_ms (from the tick after its last change) while the other foot moves; no fault bit, torque continues",
+        "source", bound=("param:stuck_ms", "tick"), framework="auto",
+        how={"kind": "values", "set": {"fsr_l": [400.0] * 8}, "phase": 0, "output": "source_l"}),
+    Row("insole_returns_auto", "the insole comes back (auto)", "fsr_l frames stop for 20 ticks, then flow again",
+        "SourceL back to 0 (the left leg on its insole) once the insole has been usable for return_ms, counted "
+        "from the first tick its frames flow again; no fault bit, torque throughout", "source",
+        bound=("param:return_ms", "tick"), framework="auto",
+        how={"kind": "return", "input": "fsr_l", "ticks": 20, "output": "source_l"}),
+    Row("insoles_and_hip_lost_auto", "both insoles and a hip stream lost (auto)",
+        "fsr_l, fsr_r and hip_vel_l frames no longer sent mid-walk",
+        "no source left for either leg: gait `fault`, zero torque, STEP_FAULT once the ages pass fresh_ms; "
+        "SourceL and SourceR stay 0 (the hips are not valid to fall back on)", "stop",
+        bound=("fresh_ms:hip_vel_l", "fault_bound_ms"), bits=(STEP,), framework="auto",
+        how={"inputs": ("fsr_l", "fsr_r", "hip_vel_l"), "input": "fsr_l", "page": None}),
     # ---- parameters
     Row("param_out_of_range", "parameter out of range", "ParamSet k_myo = 99 (range [0, 40]) mid-walk",
         "refused (never applied), acked -2 (ERANGE) with the value in effect, PARAM_REFUSED for that tick only; "

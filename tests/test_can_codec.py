@@ -139,14 +139,14 @@ def test_out_of_range_values_are_sent_and_received_unclamped(own: CanBinding) ->
 @given(st.floats(allow_nan=True, allow_infinity=True), st.integers(0, 2**32 - 1), st.integers(0, 2**32 - 1))
 def test_commands_and_status_saturate(tau: float, faults: int, tick: int) -> None:
     for b in (_own(), _ak()):
-        frames = b.encode_outputs({"tau_l": tau, "tau_r": -tau}, CanStatus(4, faults, tick))
+        frames = b.encode_outputs({"tau_l": tau, "tau_r": -tau}, CanStatus(4, faults, tick, {"source_l": 1.0}))
         lo, hi = b.drives[0].torque_range()
         want = 0.0 if math.isnan(tau) else min(max(tau, lo), hi)
         cmd = b.decode_commands(*frames[0])
         lsb = 0.01 if b is _own() else 36 / 4095
         assert abs(cmd["left"] - want) <= lsb / 2 + 1e-9
         status = b.decode_frame(*frames[2]).status
-        assert status == CanStatus(4, faults & 0xFF, tick & 0xFFFF)
+        assert status == CanStatus(4, faults & 0xFF, tick & 0xFFFF, {"source_l": 1.0, "source_r": 0.0})  # one left out: 0
 
 
 def test_parameter_frames(own: CanBinding) -> None:

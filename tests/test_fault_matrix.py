@@ -59,6 +59,7 @@ LATCHING = FAULT["OVERRUN"] | FAULT["TRANSPORT"] | FAULT["BAD_FRAME"]  # the sup
 ZERO = {"left": 0.0, "right": 0.0}  # zero torque in the own drive frames (the timed rows use them)
 RESULTS: dict[tuple[str, str], fm.Measured] = {}  # (runtime, row) -> measured, filled as the rows run
 _channels = itertools.count()
+STRIDE = 100  # ticks of one stride of the scripted walk (runtime_peer.walk at 100 Hz)
 
 Frame = tuple[int, bytes]
 
@@ -142,6 +143,7 @@ class Tick:
     state: str
     acks: list[tuple[int, int, float]]
     zero: dict[str, float]  # zero torque as the bus carries it (an AK drive's code nearest 0)
+    sources: dict[str, float]  # the outputs the status reports (source_l, source_r), as decoded from it
 
     @property
     def safe(self) -> bool:
@@ -187,7 +189,16 @@ class Runner:
         else:
             assert t.torques == self.model.commands(outs), f"{self.kind} tick {k}: {t.torques} vs the model"
         assert state == states["gait"], f"{self.kind} tick {k}: gait {state}, the model {states['gait']}"
-        return Tick(k, t.torques, bits, state, t.acks, self.zero)
+        assert t.status.outputs == self.reported(outs), f"{self.kind} tick {k}: status {t.status.outputs} vs the model"
+        return Tick(k, t.torques, bits, state, t.acks, self.zero, t.status.outputs)
+
+    def reported(self, outs: dict[str, Any]) -> dict[str, float]:
+        """The model's outputs the status reports, as the status frame codes them (whatever the
+        supervisor does to the commands, the status says what the step decided)."""
+        frame = self.b.encode_safe(CanStatus(outputs={n: float(outs[n]) for n in self.b.status.outputs}))[-2]
+        status = self.b.decode_frame(*frame).status
+        assert status is not None
+        return status.outputs
 
     def unheard(self, frames: list[Frame]) -> None:
         """A tick whose frames the runtime cannot send (its transport is down): no reply awaited."""
@@ -232,6 +243,13 @@ class Runner:
             raise AssertionError(f"{self.kind}: no torque after a new enable ({t.bits:#x}, {t.state})")
         for t in self.walk(5):
             assert t.bits == 0
+        # a leg a previous row left on the hip encoders returns to its insole (auto: once the insole
+        # has moved again, which a stuck one may do only a stride later, and then after return_ms)
+        for _ in range(3 * fm.terms_ticks(("param:return_ms",), self.spec) if self.b.status.outputs else 0):
+            if not any(t.sources.values()):
+                break
+            t = self.tick(self.frames())
+        assert not any(t.sources.values()), f"{self.kind}: a leg still on its fallback source: {t.sources}"
 
 
 def reaction(ticks: list[Tick], k0: int, bits: int, state: str | None) -> int:
@@ -279,11 +297,19 @@ def run_stop(r: Runner, row: fm.Row) -> fm.Measured:
     bound = fm.bound_ticks(row, r.spec)
     due_tick(r, row.how["input"])
     k0 = r.peer.k
-    ticks = r.walk(row.how.get("ticks", bound + 6), drop_frames(r, row.how["input"], row.how["page"]))
+    drops = [drop_frames(r, inp, row.how["page"]) for inp in row.how.get("inputs", (row.how["input"],))]
+
+    def dropped(j: int, fr: list[Frame]) -> list[Frame]:
+        for d in drops:
+            fr = d(j, fr)
+        return fr
+
+    ticks = r.walk(row.how.get("ticks", bound + 6), dropped)
     if not row.bits:
         return no_fault(ticks)
     n = reaction(ticks, k0, mask(row.bits), "fault")
     assert n <= bound
+    assert all(not any(t.sources.values()) for t in ticks), "a leg fell back on a source that is not valid"
     hold_then_recover(r, row)
     return sync_measured(r, n)
 
@@ -389,6 +415,76 @@ def run_values(r: Runner, row: fm.Row) -> fm.Measured:
     return no_fault(ticks)
 
 
+def source_switch(ticks: list[Tick], k0: int, out: str, to: float) -> int:
+    """Ticks from k0 to the first status whose `out` is `to`, held from then on; the other
+    reported outputs unchanged throughout; no fault bit, and torque flows (as the model's, which
+    Runner.check compares every tick)."""
+    hit = next((t for t in ticks if t.sources[out] == to), None)
+    assert hit is not None, f"{out} never {to:g}: {[(t.k, t.sources, t.bits, t.state) for t in ticks]}"
+    assert all(t.sources[out] == to for t in ticks if t.k >= hit.k), f"{out} did not stay {to:g}"
+    others = {n for n in ticks[0].sources if n != out}
+    assert all(t.sources[n] == ticks[0].sources[n] for t in ticks for n in others), "the other leg changed source"
+    assert all(t.bits == 0 and t.state != "fault" for t in ticks), [(t.k, t.bits, t.state) for t in ticks if t.bits]
+    assert any(not t.safe for t in ticks if t.k >= hit.k), "the torque stopped"
+    return hit.k - k0
+
+
+def run_source(r: Runner, row: fm.Row) -> fm.Measured:
+    """Framework auto: an insole unusable mid-walk, the hips valid. No fault: the leg's source bit
+    goes to 1 within the row's bound and the torque continues; `return`: the stream flows again
+    and the bit goes back to 0 within return_ms."""
+    how, bound = row.how, fm.bound_ticks(row, r.spec)
+    out = how["output"]
+    if how["kind"] == "values":
+        while r.peer.k % STRIDE != how.get("phase", r.peer.k % STRIDE):  # inject at this tick of the stride
+            r.tick(r.frames())
+        k0 = r.peer.k
+        ticks = r.walk(how.get("ticks", bound + 5), v=overridden(r, how["set"]))
+        n = source_switch(ticks, k0, out, 1.0)
+        assert n <= bound
+        return fm.Measured(n, n * 1000.0 / r.spec.rate_hz, note=f"{out} set, no fault")
+    due_tick(r, how["input"])
+    k0 = r.peer.k
+    ticks = r.walk(how.get("ticks", fm.terms_ticks((f"fresh_ms:{how['input']}", "tick"), r.spec) + 5),
+                   drop_frames(r, how["input"], None))
+    n = source_switch(ticks, k0, out, 1.0)
+    if how["kind"] == "stop":
+        assert n <= bound
+        return fm.Measured(n, n * 1000.0 / r.spec.rate_hz, note=f"{out} set, no fault")
+    k1 = r.peer.k  # the stream flows again
+    ticks = r.walk(bound + 3)
+    n = source_switch(ticks, k1, out, 0.0)
+    assert n <= bound
+    return fm.Measured(n, n * 1000.0 / r.spec.rate_hz, note=f"{out} back to 0, no fault")
+
+
+def run_source_nan(r: Runner, row: fm.Row) -> fm.Measured:
+    """Framework auto, through the host runtime's supervisor and the compiled C step (the CAN side
+    cannot carry a NaN): the status it sends, decoded by cantools, carries the source bit."""
+    sup = Supervisor(r.spec, CStepper(r.spec), fault_bits())
+    fw = next(p for p in r.spec.params if p.name == "framework")
+    assert sup.stepper.set_param(fw.index, float(fw.members.index("auto"))) == 0
+    ages = dict.fromkeys(values(0), 0)
+    sig = r.b.status.outputs[row.how["output"]]
+
+    def sent(res: Any) -> float:
+        frames = r.b.encode_outputs(res.outputs, CanStatus(*res.status, outputs=res.reported))
+        st = next(data for fid, data in frames if fid == r.b.status.message.frame_id)
+        return float(r.b.status.message.decode(st, decode_choices=False)[sig])
+
+    for k in range(30):
+        res = sup.step(values(k), ages)
+        assert sent(res) == 0.0
+    torque = 0.0
+    for k in range(30, 50):
+        res = sup.step(overridden(r, {"fsr_l[2]": float("nan")})(k), ages)
+        assert sent(res) == 1.0 and res.status[1] == 0 and gait_index(r.b, "fault") != res.status[0], (k, res.status)
+        assert all(math.isfinite(x) for x in res.outputs.values())
+        torque = max(torque, res.outputs["tau_l"], res.outputs["tau_r"])
+    assert torque > 0, "the torque stopped"
+    return fm.Measured(0, 0.0, note=f"{row.how['output']} set, no fault")
+
+
 def run_param(r: Runner, row: fm.Row) -> fm.Measured:
     name, value, rc = row.how["param"], row.how["value"], row.how["rc"]
     index = r.b.param_index(name)
@@ -432,7 +528,9 @@ def run_nan(r: Runner, row: fm.Row) -> fm.Measured:
         for _ in range(3):  # good again, the enable held: stays in fault
             res = sup.step(values(31), ages)
             assert res.status[0] == fault_state
-        res = sup.step(values(32, enable=False), ages)
+        wait = ms_to_ticks(next(p.default for p in r.spec.params if p.name == "ramp_off_ms"), r.spec.rate_hz)
+        for _ in range(wait + 1):  # released: disabled once the ramp the fault cut short has run out
+            res = sup.step(values(32, enable=False), ages)
         assert res.status[0] == gait_index(r.b, "disabled")
         for k in range(33, 40):
             res = sup.step(values(k), ages)
@@ -578,7 +676,7 @@ SCENARIOS: dict[str, ScenarioFn] = {
     "values": run_values, "param": run_param, "nan": run_nan, "enable_stale": run_enable_stale,
     "enable_at_start": run_enable_at_start, "enable_stale_latch": run_enable_stale_latch, "transport": run_transport,
     "recv_error": run_recv_error, "sync_overrun": run_sync_overrun,
-    "sync_stops": run_sync_stops,
+    "sync_stops": run_sync_stops, "source": run_source, "source_nan": run_source_nan,
 }
 
 
@@ -854,6 +952,60 @@ def test_timed_row(kind: str, row: fm.Row, rt_bin: Path, spec: ir.Spec, binding:
     m = run(kind, rt_bin, spec, binding)
     assert m.ticks is not None and m.ticks <= fm.bound_ticks(row, spec)
     RESULTS[(kind, row.name)] = m
+
+
+def status_frames(peer: RtPeer, frames: list[Frame]) -> bytes:
+    """One SYNC tick of a runtime (either kind); the data of the status frame it sent, as the
+    python-can peer received it."""
+    k = peer.k
+    peer.send([*frames, peer.b.encode_sync()])
+    sid = int(peer.b.status.message.frame_id)
+
+    def got_status(got: list[can.Message]) -> bool:
+        return any(m.arbitration_id == sid and peer.b.decode_frame(sid, bytes(m.data)).status.tick == k & 0xFFFF  # type: ignore[union-attr]
+                   for m in got)
+
+    msgs = peer.recv_frames(got_status)
+    peer.k += 1
+    return next(bytes(m.data) for m in msgs if m.arbitration_id == sid)
+
+
+def test_source_bit_on_the_bus_is_the_same_from_both_runtimes(rt_bin: Path, spec: ir.Spec, binding: CanBinding) -> None:
+    """Framework auto set through ParamSet while disabled (index 3; a request to leave it while
+    walking is refused: `framework` is not live), a walk, the left insole's frames stopped for 40
+    ticks, then flowing again: gaitspec-rt and the host runtime send byte-identical status frames
+    every tick, and cantools, reading them with the DBC, finds SourceL 'hips' from the tick fsr_l
+    goes stale (its age beyond fresh_ms) until return_ms after it is back."""
+    import cantools
+
+    db = cantools.database.load_file(str(binding.dbc.file))
+    fresh = ms_to_ticks(next(i.fresh_ms for i in spec.inputs if i.name == "fsr_l"), spec.rate_hz)
+    back = ms_to_ticks(next(p.default for p in spec.params if p.name == "return_ms"), spec.rate_hz)
+    auto, leave = binding.encode_param_set("framework", "auto"), binding.encode_param_set("framework", "foot_sensors")
+    assert binding.decode_param_set(auto[1]) == (binding.param_index("framework"), 3.0)  # an enum by member index
+    fsr_l = int(binding.inputs["fsr_l"].message.frame_id)
+    stop, n = (40, 80), 80 + back + 20
+
+    def inputs(k: int) -> list[Frame]:
+        fr = binding.encode_inputs(values(k, enable=k >= 5), k)
+        fr = [f for f in fr if not (stop[0] <= k < stop[1] and f[0] == fsr_l)]
+        return [*fr, auto] if k == 2 else [*fr, leave] if k == 20 else fr
+
+    seen: dict[str, list[bytes]] = {}
+    for kind in ("c", "host"):
+        peer = RtPeer(rt_bin, binding) if kind == "c" else HostPeer(spec, binding)
+        try:
+            seen[kind] = [status_frames(peer, inputs(k)) for k in range(n)]
+        finally:
+            peer.close()
+    assert seen["c"] == seen["host"]
+    decoded = [db.decode_message(int(binding.status.message.frame_id), data) for data in seen["c"]]
+    hips = [k for k, d in enumerate(decoded) if d["SourceL"] == "hips"]
+    assert hips == list(range(stop[0] + fresh, stop[1] + back)), hips  # last frames at stop[0] - 1
+    assert all(d["SourceR"] == "insole" for d in decoded)
+    assert [k for k, d in enumerate(decoded) if d["FaultBits"] != 0 and k >= 5] == [20]  # PARAM_REFUSED: locked
+    assert decoded[20]["FaultBits"] == FAULT["PARAM_REFUSED"]
+    assert {str(d["GaitState"]) for d in decoded[stop[0]:stop[1]]} <= {"double_stance", "single_stance_l", "single_stance_r"}
 
 
 def _cells(text: str) -> dict[str, list[str]]:

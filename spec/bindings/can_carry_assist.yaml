@@ -16,6 +16,6 @@ inputs:
 drives:
   left: {protocol: gaitspec, output: tau_l, command: DriveCmd_L, torque: Torque, counter: Counter, reply: DriveState_L, position: Position}
   right: {protocol: gaitspec, output: tau_r, command: DriveCmd_R, torque: Torque, counter: Counter, reply: DriveState_R, position: Position}
-status: {message: Status, machine: gait, gait_state: GaitState, fault_bits: FaultBits, tick: Tick, spec_hash: SpecHash}
+status: {message: Status, machine: gait, gait_state: GaitState, fault_bits: FaultBits, tick: Tick, spec_hash: SpecHash, outputs: {source_l: SourceL, source_r: SourceR}}
 heartbeat: {message: Heartbeat, state: State, tick: Tick}
 params: {set: ParamSet, ack: ParamAck, index: Index, value: Value, result: Result}

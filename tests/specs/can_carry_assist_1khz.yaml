@@ -17,6 +17,6 @@ drives:
          p_range: [-12.5, 12.5], v_range: [-50, 50], t_range: [-18, 18]}
   right: {protocol: ak_mit, output: tau_r, motor_id: 2, command: AK_Cmd_2, reply: AK_Reply, position: P_2,
           p_range: [-12.5, 12.5], v_range: [-50, 50], t_range: [-18, 18]}
-status: {message: Status, machine: gait, gait_state: GaitState, fault_bits: FaultBits, tick: Tick, spec_hash: SpecHash}
+status: {message: Status, machine: gait, gait_state: GaitState, fault_bits: FaultBits, tick: Tick, spec_hash: SpecHash, outputs: {source_l: SourceL, source_r: SourceR}}
 heartbeat: {message: Heartbeat, state: State, tick: Tick}
 params: {set: ParamSet, ack: ParamAck, index: Index, value: Value, result: Result}
