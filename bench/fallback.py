@@ -42,6 +42,7 @@ from typing import Any
 import numpy as np
 
 from gaitspec import ir
+from gaitspec.errors import SpecError, SpecErrors, UsageError
 from gaitspec.frontend import load_spec, parse_overrides
 from gaitspec.sim.evaluation.evaluate import evaluate_result, pool_blocks
 from gaitspec.sim.evaluation.fallback import FallbackReport, Runner, fallback_report
@@ -249,9 +250,16 @@ def main() -> int:
     ap.add_argument("--json", action="store_true", help="print the rows as JSON instead")
     args = ap.parse_args()
     t0 = time.perf_counter()
-    spec = load_spec(args.spec, parse_overrides(args.set))
-    runner = _runner(spec, args.backend)
-    cases = campaign(spec, args.walks, args.seed, {}, runner, progress=lambda m: print(m, file=sys.stderr))
+    try:
+        spec = load_spec(args.spec, parse_overrides(args.set))
+        runner = _runner(spec, args.backend)
+        cases = campaign(spec, args.walks, args.seed, {}, runner, progress=lambda m: print(m, file=sys.stderr))
+    except (SpecError, SpecErrors) as exc:
+        print(exc.render(), file=sys.stderr)
+        return 2
+    except UsageError as exc:  # a spec without the fallback (framework auto, source outputs)
+        print(exc, file=sys.stderr)
+        return 2
     rs = rows(cases)
     check = composite_check(spec, runner)
     if args.json:

@@ -11,6 +11,7 @@ import pytest
 
 from gaitspec import ir
 from gaitspec.cli import main
+from gaitspec.errors import UsageError
 from gaitspec.frontend import load_spec
 from gaitspec.sim.evaluation.evaluate import evaluate
 from gaitspec.sim.evaluation.fallback import fallback_report, fault_ticks, inject
@@ -73,6 +74,10 @@ def test_injection_per_kind(spec: ir.Spec, walk: Trace) -> None:
             assert (window == 0.0).all()
     for k, v in before.items():  # the trace given is left as it was
         assert np.array_equal(v, walk.values[k], equal_nan=True)
+    for bad, message in ((SensorFault(25.0, 1.0, "fsr_l", "nan"), "starts outside the trace"),
+                         (SensorFault(5.0, 1.0, "fsr_x", "nan"), "no such input")):
+        with pytest.raises(UsageError, match=message):
+            inject(spec, walk, [bad])
 
 
 def test_report_on_a_known_nan_fault(spec: ir.Spec, walk: Trace) -> None:

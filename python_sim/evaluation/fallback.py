@@ -79,6 +79,9 @@ def inject(spec: ir.Spec, trace: Trace, faults: Sequence[SensorFault]) -> Trace:
     values = dict(trace.values)
     ages = dict(trace.ages_ms)
     for f in faults:
+        if trace.ticks == 0 or not float(trace.time_s[0]) - 1e-9 <= f.at_s <= float(trace.time_s[-1]):
+            raise UsageError(f"fault {format_fault(f)}: it starts outside the trace"
+                             + (f" ({float(trace.time_s[0]):g} to {float(trace.time_s[-1]):g} s)" if trace.ticks else ""))
         if f.input not in by_name:
             raise UsageError(f"fault on '{f.input}': {spec.name} has no such input")
         if f.kind not in KINDS:
