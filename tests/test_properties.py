@@ -21,18 +21,25 @@ SPEC = load_spec(DEFAULT_SPEC)
 
 
 def _input_bad(spec: ir.Spec, trace: Trace, params: dict[str, Any]) -> np.ndarray:
-    """Ticks where an input the chosen framework needs is stale, NaN or out of range."""
-    needed = ["emg", "enable"] + (["hip_vel_l", "hip_vel_r"] if params["framework"] == "actuators_velocity" else ["fsr_l", "fsr_r"])
-    bad = np.zeros(trace.ticks, dtype=bool)
-    for i in spec.inputs:
-        if i.name not in needed:
-            continue
-        bad |= trace.ages_ms[i.name] > i.fresh_ms
-        if i.kind is ir.Ty.REAL:
-            v = trace.values[i.name].astype(np.float32)
-            v = v if v.ndim == 2 else v[:, None]
-            with np.errstate(invalid="ignore"):
-                bad |= ~np.all((v >= np.float32(i.lo)) & (v <= np.float32(i.hi)), axis=1)
+    """Ticks where an input the chosen framework needs is stale, NaN or out of range (auto: a
+    leg's insole and the hips both; a stuck insole, also a fault there, is not modelled)."""
+    invalid = {i.name: _invalid(i, trace) for i in spec.inputs}
+    bad = invalid["emg"] | invalid["enable"]
+    hips = invalid["hip_vel_l"] | invalid["hip_vel_r"]
+    if params["framework"] == "actuators_velocity":
+        return bad | hips
+    if params["framework"] == "auto":
+        return bad | (invalid["fsr_l"] & hips) | (invalid["fsr_r"] & hips)
+    return bad | invalid["fsr_l"] | invalid["fsr_r"]
+
+
+def _invalid(i: ir.Input, trace: Trace) -> np.ndarray:
+    bad = trace.ages_ms[i.name] > i.fresh_ms
+    if i.kind is ir.Ty.REAL:
+        v = trace.values[i.name].astype(np.float32)
+        v = v if v.ndim == 2 else v[:, None]
+        with np.errstate(invalid="ignore"):
+            bad |= ~np.all((v >= np.float32(i.lo)) & (v <= np.float32(i.hi)), axis=1)
     return bad
 
 
