@@ -975,7 +975,8 @@ def test_source_bit_on_the_bus_is_the_same_from_both_runtimes(rt_bin: Path, spec
     walking is refused: `framework` is not live), a walk, the left insole's frames stopped for 40
     ticks, then flowing again: gaitspec-rt and the host runtime send byte-identical status frames
     every tick, and cantools, reading them with the DBC, finds SourceL 'hips' from the tick fsr_l
-    goes stale (its age beyond fresh_ms) until return_ms after it is back."""
+    goes stale (its age beyond fresh_ms) until return_ms after it is back; also while a wrong-DLC
+    frame (tick 60 on) has the supervisor send zero torque: the status says what the step decided."""
     import cantools
 
     db = cantools.database.load_file(str(binding.dbc.file))
@@ -989,7 +990,8 @@ def test_source_bit_on_the_bus_is_the_same_from_both_runtimes(rt_bin: Path, spec
     def inputs(k: int) -> list[Frame]:
         fr = binding.encode_inputs(values(k, enable=k >= 5), k)
         fr = [f for f in fr if not (stop[0] <= k < stop[1] and f[0] == fsr_l)]
-        return [*fr, auto] if k == 2 else [*fr, leave] if k == 20 else fr
+        extra = {2: [auto], 20: [leave], 60: [(int(binding.inputs["emg"].message.frame_id), b"\x01")]}
+        return [*fr, *extra.get(k, [])]
 
     seen: dict[str, list[bytes]] = {}
     for kind in ("c", "host"):
@@ -1003,8 +1005,9 @@ def test_source_bit_on_the_bus_is_the_same_from_both_runtimes(rt_bin: Path, spec
     hips = [k for k, d in enumerate(decoded) if d["SourceL"] == "hips"]
     assert hips == list(range(stop[0] + fresh, stop[1] + back)), hips  # last frames at stop[0] - 1
     assert all(d["SourceR"] == "insole" for d in decoded)
-    assert [k for k, d in enumerate(decoded) if d["FaultBits"] != 0 and k >= 5] == [20]  # PARAM_REFUSED: locked
+    assert [k for k, d in enumerate(decoded[:60]) if d["FaultBits"] != 0 and k >= 5] == [20]  # PARAM_REFUSED: locked
     assert decoded[20]["FaultBits"] == FAULT["PARAM_REFUSED"]
+    assert all(d["FaultBits"] == FAULT["BAD_FRAME"] for d in decoded[60:])  # latched: the enable is never released
     assert {str(d["GaitState"]) for d in decoded[stop[0]:stop[1]]} <= {"double_stance", "single_stance_l", "single_stance_r"}
 
 
