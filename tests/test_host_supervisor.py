@@ -119,3 +119,24 @@ def test_after_a_fault_torque_waits_for_the_enable_held_again(sup: Supervisor, d
             states.append(r.status[0])
         assert states[-1] == 0 and (fault == "latched") == (states[0] == 0)
         assert sup.step(*walking()).outputs["tau_l"] > 0.0  # held again: torque
+
+
+def test_reported_outputs_are_the_steps_under_a_fault_and_at_shutdown(sup: Supervisor, default_spec: ir.Spec) -> None:
+    """What the status reports (`TickResult.reported`: the binding's status outputs) is the step's
+    decision, saturated, also while a latched fault sends the safe values and in the shutdown
+    status (`last_outputs`), as the C core copies them before its safe outputs."""
+    fw = next(p for p in default_spec.params if p.name == "framework")
+    sup.step(*walking(enable=False))  # framework is not live: set while disabled
+    sup.param_request(fw.index, float(fw.members.index("auto")))
+    assert sup.step(*walking(enable=False)).acks[0][:2] == (fw.index, 0)
+    values, ages = walking()
+    ages["fsr_l"] = 1000  # the left insole stale, the hips valid: auto puts the left leg on them
+    r = sup.step(values, ages)
+    assert r.reported["source_l"] == r.outputs["source_l"] == 1.0 and r.reported["source_r"] == 0.0
+    assert r.status[1] == 0 and r.outputs["tau_l"] > 0
+    sup.raise_fault(BITS.bad_frame)
+    r = sup.step(values, ages)
+    assert r.outputs["tau_l"] == r.outputs["source_l"] == 0.0  # the safe values go out as commands
+    assert r.reported["source_l"] == 1.0 and sup.last_outputs == r.reported
+    _, status = sup.shutdown()
+    assert fault_names(status[1]) == ["bad_frame", "shutdown"] and sup.last_outputs["source_l"] == 1.0
