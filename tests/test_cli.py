@@ -20,7 +20,7 @@ DATA = ROOT / "python_sim" / "data"
 def test_validate_reports_what_the_spec_declares(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["validate", str(DEFAULT_SPEC)]) == 0
     out = capsys.readouterr().out
-    assert "ok: carry_assist" in out and "3 machines" in out and "100 Hz float32" in out
+    assert "ok: carry_assist" in out and "5 machines" in out and "100 Hz float32" in out
 
 
 def test_generate_writes_the_python_model(tmp_path: Path) -> None:
@@ -42,7 +42,8 @@ def test_simulate_writes_states_and_outputs(tmp_path: Path, capsys: pytest.Captu
     text = capsys.readouterr().out
     rows = list(csv.DictReader(out.open()))
     assert f"{len(rows)} ticks at 100 Hz" in text and len(rows) >= 3000  # 30 s or more of walking
-    assert set(rows[0]) == {"time_s", "leg_l", "leg_r", "gait", "k_l", "k_r", "tau_l", "tau_r"}
+    assert set(rows[0]) == {"time_s", "src_l", "src_r", "leg_l", "leg_r", "gait", "k_l", "k_r", "tau_l", "tau_r",
+                            "source_l", "source_r"}
     assert {r["gait"] for r in rows} >= {"double_stance", "single_stance_l", "single_stance_r"}
 
 
