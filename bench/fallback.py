@@ -160,8 +160,10 @@ def rows(cases: list[Case]) -> list[dict[str, Any]]:
             row["assist_fault_to_zero_after"] = _agg([r.assist_fault_to_zero_after for r, _ in fr], "max")
             row["fault_state_ms_auto"] = _agg([r.fault_state_ms for r, _ in fr], "max")
             row["step_nm_none"] = _agg([r.max_step_nm for r, _ in fr], "max")
+            row["same_ticks_step_nm_none"] = _agg([r.max_step_no_fault_nm for r, _ in fr], "max")
             row["no_fault_step_nm_none"] = _agg([c.reports["none"].no_fault_max_step_nm for c in cs], "max")
             row["step_nm_minjerk"] = _agg([r.max_step_nm for r, _ in frm], "max")
+            row["same_ticks_step_nm_minjerk"] = _agg([r.max_step_no_fault_nm for r, _ in frm], "max")
             row["no_fault_step_nm_minjerk"] = _agg([c.reports["minjerk"].no_fault_max_step_nm for c in cs], "max")
             out.append(row)
     return out
@@ -190,11 +192,12 @@ def format_rows(rs: list[dict[str, Any]]) -> str:
                              _f(r["f1_hips_no_fault"], scale=100), _f(r["timing_hips_mean_ms"], "+.0f"),
                              _f(r["timing_hips_no_fault_mean_ms"], "+.0f")])
     second = table("| source | kind | cases | assist kept % | fault-to-zero %: window | after | fault state ms (auto) | "
-                   "step Nm, no ramp: switch | no fault | minjerk: switch | no fault |",
+                   "step Nm, no ramp: switch | no fault, same ticks | whole run | minjerk: switch | same ticks | whole run |",
                    lambda r: [_f(r["assist_kept"], scale=100), _f(r["assist_fault_to_zero"], scale=100),
                               _f(r["assist_fault_to_zero_after"], scale=100), _f(r["fault_state_ms_auto"]),
-                              _f(r["step_nm_none"], ".2f"), _f(r["no_fault_step_nm_none"], ".2f"),
-                              _f(r["step_nm_minjerk"], ".2f"), _f(r["no_fault_step_nm_minjerk"], ".2f")])
+                              _f(r["step_nm_none"], ".2f"), _f(r["same_ticks_step_nm_none"], ".2f"),
+                              _f(r["no_fault_step_nm_none"], ".2f"), _f(r["step_nm_minjerk"], ".2f"),
+                              _f(r["same_ticks_step_nm_minjerk"], ".2f"), _f(r["no_fault_step_nm_minjerk"], ".2f")])
     return "\n".join([*first, "", *second])
 
 

@@ -22,7 +22,8 @@ and reports, per fault and leg (docs/evaluation.md, "Sensor fallback"):
 * assistance kept: the torque integral (tau_l + tau_r) over the fault window divided by the
   no-fault run's, for auto and for fault-to-zero; the same after the window, to the end;
 * torque steps: the largest per-tick |d tau| (either leg) within +-`step_ticks` of the leg's
-  switch and of its return, against the largest of the whole no-fault run.
+  switch and of its return, against the largest of the whole no-fault run and the no-fault
+  run's largest over the same ticks (what the gait itself does there).
 
 Faults are `SensorFault`s of the synthetic generator (dropout, nan, spike, stuck, zero),
 applied to any trace, recorded or synthetic; on the command line they are written
@@ -218,6 +219,7 @@ class FaultResult:
     fault_state_ms: float  # time in the gait fault state from the onset on, auto
     fault_state_ms_fault_to_zero: float  # the same, framework foot_sensors
     max_step_nm: float | None  # the largest step at this fault's switches and returns
+    max_step_no_fault_nm: float | None  # the no-fault run's largest step over the same ticks
 
 
 @dataclass(frozen=True)
@@ -256,11 +258,13 @@ def fallback_report(spec: ir.Spec, trace: Trace, faults: Sequence[SensorFault], 
     for f in faults:
         k0, k1 = fault_ticks(trace, f)
         legs = []
+        switch_ticks: dict[str, list[int]] = {}
         for side, machine, column, source in LEGS:
             src = r_auto.outputs[source]
             on = _first(src[k0:k1] >= 0.5)
             back = None if on is None else _first(src[k1:] < 0.5)
             s_switch = None if on is None else k0 + on
+            switch_ticks[side] = [k for k in (s_switch, None if back is None else k1 + back) if k is not None]
             windows = _windows(trace, k0, k1, s_switch, window_ms, settle_ms)
             s_return = None if back is None else k1 + back
             legs.append(LegFallback(
@@ -274,6 +278,8 @@ def fallback_report(spec: ir.Spec, trace: Trace, faults: Sequence[SensorFault], 
                 _step_near(_steps(r_auto), s_return, step_ticks),
             ))
         steps = [x for leg in legs for x in (leg.step_at_switch_nm, leg.step_at_return_nm) if x is not None]
+        ticks = [k for side, *_ in LEGS for k in switch_ticks[side]]
+        same = [x for x in (_step_near(steps_clean, k, step_ticks) for k in ticks) if x is not None]
         results.append(FaultResult(
             format_fault(f), f.input, f.kind, _r(float(trace.time_s[k0])), _r(float(trace.time_s[k0]) + (k1 - k0) * dt),
             tuple(legs),
@@ -281,6 +287,7 @@ def fallback_report(spec: ir.Spec, trace: Trace, faults: Sequence[SensorFault], 
             _ratio(_tau(r_auto), tau_clean, k1, trace.ticks), _ratio(_tau(r_zero), tau_clean, k1, trace.ticks),
             _fault_ms(r_auto, k0, dt), _fault_ms(r_zero, k0, dt),
             max(steps) if steps else None,
+            max(same) if same else None,
         ))
     return FallbackReport(spec.name, trace.source, trace.rate_hz, dict(base), step_ticks,
                           _r(float(steps_clean.max(initial=0.0))), tuple(results))
@@ -406,13 +413,13 @@ def format_report(rep: FallbackReport) -> str:
         f"torque steps: the largest |d tau| per tick within +-{rep.step_ticks} ticks of a switch; "
         f"no-fault run's largest {rep.no_fault_max_step_nm:.2f} Nm",
         "",
-        "fault                         assist kept (window / after)   fault state ms  max step",
-        "                              auto        fault-to-zero      auto  f-to-0    Nm",
+        "fault                         assist kept (window / after)   fault state ms  max step Nm",
+        "                              auto        fault-to-zero      auto  f-to-0    switch | no fault, same ticks",
     ]
     for f in rep.faults:
         lines.append(f"{f.fault:<29} {_pct(f.assist_kept):>4} / {_pct(f.assist_kept_after):<5} "
                      f"{_pct(f.assist_fault_to_zero):>4} / {_pct(f.assist_fault_to_zero_after):<8} "
-                     f"{f.fault_state_ms:>7.0f} {f.fault_state_ms_fault_to_zero:>7.0f} {_num(f.max_step_nm, '8.2f')}")
+                     f"{f.fault_state_ms:>7.0f} {f.fault_state_ms_fault_to_zero:>7.0f} {_num(f.max_step_nm, '8.2f')} | {_num(f.max_step_no_fault_nm, '.2f')}")
     lines += ["", "fault                         leg    switch  return  F1 and timing (ms), auto | no fault",
               "                                       ms      ms     before               during               "
               "on the hips          after"]
