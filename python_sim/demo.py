@@ -203,7 +203,7 @@ def fallback_row(case: FallbackCase) -> str:
     return (f"  {case.fault.kind:<9} {_n(leg.switch_ms, 6)}  {_n(leg.return_ms, 6)}  {r.fault_state_ms:>5.0f}   "
             f"{_n(r.assist_kept, 5, 100, '.1f')} {_n(r.assist_fault_to_zero, 9, 100, '.1f')}     "
             f"{_n(during.f1, 6, 100, '.1f')} {_n(clean.f1, 8, 100, '.1f')}  "
-            f"{_n(r.max_step_nm, 6, fmt='.2f')}  {case.no_fault_max_step_nm:8.2f}")
+            f"{_n(r.max_step_nm, 6, fmt='.2f')}  {_n(r.max_step_no_fault_nm, 8, fmt='.2f')}")
 
 
 def run_fallback(spec: ir.Spec) -> list[FallbackCase]:
@@ -224,7 +224,7 @@ def run_fallback(spec: ir.Spec) -> list[FallbackCase]:
     print("assist kept: tau_l + tau_r over the fault window against the run without the fault, for auto and for "
           "foot_sensors (today's rules: a dropout faults them to zero, a stuck insole goes on on wrong phases);")
     print("F1: the left leg's events during the fault, and the insole's own on the same strides; step: the largest "
-          "per-tick torque change at the switches, and in the whole run without the fault (docs/evaluation.md)")
+          "per-tick torque change near the switches, and without the fault on the same ticks (docs/evaluation.md)")
     return cases
 
 

@@ -14,6 +14,7 @@ import pytest
 from gaitspec import ir
 from gaitspec.frontend import load_spec
 from gaitspec.sim import demo
+from gaitspec.sim.evaluation.fallback import STEP_TICKS
 from gaitspec.sim.evaluation.fallback_plot import FallbackRuns, plot_fallback
 from gaitspec.specs import bundled
 
@@ -152,17 +153,19 @@ def test_with_ramps_a_switch_steps_the_torque_no_more_than_walking_does() -> Non
     walk = demo.fallback_walk(spec)
     case = demo.run_fallback_case(spec, walk, demo.FALLBACK_FAULTS[0])
     step = case.report.max_step_nm
-    assert step is not None and 0.0 < step <= case.no_fault_max_step_nm
+    assert step is not None and case.report.max_step_no_fault_nm is not None
+    assert 0.0 < step == case.report.max_step_no_fault_nm <= case.no_fault_max_step_nm
     readme = (ROOT / "README.md").read_text(encoding="utf-8")
     section = readme.split("\n## Sensor fallback\n", 1)[1].split("\n## ", 1)[0]
-    shown = re.search(r"`--set ramp=minjerk`, 100 ms\) it is\s+([0-9.]+) Nm per tick", section)
+    shown = re.search(r"\(`--set ramp=minjerk`\)\s+([0-9.]+) Nm per tick", section)
     assert shown is not None and float(shown[1]) == round(step, 2)
     assert _param(spec, "ramp_on_ms") == 100.0
 
 
 def test_the_readme_shows_the_instant_switch_step(fallback: tuple[list[demo.FallbackCase], str]) -> None:
     readme = (ROOT / "README.md").read_text(encoding="utf-8")
-    shown = re.search(r"a whole phase change \(([0-9.]+) Nm in\s+a tick\)", readme)
+    shown = re.search(r"phase change's: ([0-9.]+) Nm in one tick\s+with the paper's instant switch", readme)
     step = _case(fallback, "dropout").report.max_step_nm
     assert shown is not None and step is not None and float(shown[1]) == round(step, 2)
-    assert step <= _case(fallback, "dropout").no_fault_max_step_nm
+    assert step == _case(fallback, "dropout").report.max_step_no_fault_nm  # the same steps without the fault
+    assert STEP_TICKS == 5  # "within 5 ticks"
