@@ -102,8 +102,8 @@ def test_after_a_fault_torque_waits_for_the_enable_held_again(sup: Supervisor, d
     sup.param_request(idx["ramp"], 1.0)  # linear, 200 ms down: applied before the first tick
     sup.param_request(idx["ramp_off_ms"], 200.0)
     for fault in ("latched", "step"):
-        for _ in range(3):
-            assert sup.step(*walking()).outputs["tau_l"] == 2.5
+        rising = [sup.step(*walking()).outputs["tau_l"] for _ in range(13)]  # after a fault, ramp_on_ms 100: 10 ticks up
+        assert rising[-3:] == [2.5] * 3, rising
         values, ages = walking()
         if fault == "latched":
             sup.raise_fault(BITS.bad_frame)
