@@ -75,3 +75,4 @@ def test_progress_line_shows_tick_gait_torque_and_faults(default_spec: ir.Spec) 
     last = shown[-1]
     assert re.match(r"tick +\d+  gait \w+ +tau_l +\d+\.\d\d Nm  tau_r +\d+\.\d\d Nm  faults shutdown", last), last
     assert any("gait double_stance" in s or "gait single_stance" in s for s in shown)
+    assert last.rstrip().endswith("source_l 0  source_r 0")  # the status's reported outputs: both legs on their insoles

@@ -138,7 +138,8 @@ class HostRuntime:
         state = m.states[r.status[0]].name if 0 <= r.status[0] < len(m.states) else str(r.status[0])
         torques = "  ".join(f"{d.output.name} {r.outputs.get(d.output.name, 0.0):6.2f} Nm" for d in self.binding.drives)
         faults = ",".join(fault_names(r.status[1])) or "none"
-        out.write(f"\rtick {r.status[2]:>8}  gait {state:<16} {torques}  faults {faults:<24}")
+        reported = "".join(f"  {n} {r.reported.get(n, 0.0):g}" for n in self.binding.status.outputs)  # e.g. the legs' sources
+        out.write(f"\rtick {r.status[2]:>8}  gait {state:<16} {torques}  faults {faults:<24}{reported}")
         out.flush()
 
     def _expired(self) -> bool:
