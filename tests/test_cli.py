@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -64,6 +65,12 @@ def test_demo_runs_on_the_bundled_recordings(tmp_path: Path) -> None:
         assert name in proc.stdout
     assert "actuators velocity" in proc.stdout and "2 FSRs per foot" in proc.stdout
     assert "sensor fallback (framework auto)" in proc.stdout and (tmp_path / "fallback.png").stat().st_size > 0
+    # The README's count of the ticks the demo checks the C on: the records and the fallback runs.
+    readme = " ".join((ROOT / "README.md").read_text(encoding="utf-8").split())
+    m = re.search(r"the demo runs the compiled C and the Python model over ([0-9,]+) ticks \(the whole records\), "
+                  r"and the sensor-fallback runs over ([0-9,]+) more", readme)
+    assert m is not None
+    assert f"runs, {sum(int(n.replace(',', '')) for n in m.groups())} ticks:" in proc.stdout
 
 
 def test_simulate_with_the_c_backend_matches_python(tmp_path: Path) -> None:
