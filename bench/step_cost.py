@@ -81,7 +81,7 @@ class Case:
         return self.framework.name + (".ramps" if self.ramps else "") + (".fault" if self.fault else "")
 
     def args(self) -> list[str]:
-        ramp, on, off = (3, 150.0, 80.0) if self.ramps else (0, 0.0, 0.0)
+        ramp, on, off = (3, 150.0, 80.0) if self.ramps else (0, 100.0, 100.0)  # instant: the spec's default durations
         return [str(self.framework.index), str(ramp), repr(on), repr(off)]
 
 
