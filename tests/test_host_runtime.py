@@ -12,8 +12,10 @@ import pytest
 
 from gaitspec import ir
 from gaitspec.can import load_can_binding
+from gaitspec.frontend import load_spec
 from gaitspec.sim.can.recorder import read_log
 from gaitspec.sim.can.replay import replay_log
+from gaitspec.sim.synthetic import GaitParams, SensorFault, synthetic_trace
 from gaitspec.sim.traces.tracefile import bundled_recording, load_trace
 
 from .can_nodes import host_and_playback
@@ -76,3 +78,29 @@ def test_progress_line_shows_tick_gait_torque_and_faults(default_spec: ir.Spec) 
     assert re.match(r"tick +\d+  gait \w+ +tau_l +\d+\.\d\d Nm  tau_r +\d+\.\d\d Nm  faults shutdown", last), last
     assert any("gait double_stance" in s or "gait single_stance" in s for s in shown)
     assert last.rstrip().endswith("source_l 0  source_r 0")  # the status's reported outputs: both legs on their insoles
+
+
+def test_replay_checks_the_reported_sources(tmp_path: Path, default_spec: ir.Spec) -> None:
+    """Framework auto, the left insole's stream stopping for a second of a synthetic walk: the host
+    runtime's status frames report source_l 1 while the left leg is on the hips, the replay finds
+    every status equal to the model's, and names a status whose SourceL bit was flipped."""
+    spec = load_spec(default_spec.file, {"framework": "auto"})
+    binding = load_can_binding(spec, BINDINGS / "can_carry_assist.yaml")
+    trace = synthetic_trace(spec, GaitParams(duration_s=4.0, events=(
+        SensorFault(at_s=1.5, duration_s=1.0, input="fsr_l", kind="dropout"),)))
+    log = tmp_path / "bus.log"
+    host_and_playback(spec, binding, trace, log, as_fast_as_possible=True)
+    frames = read_log(log)
+    sid = int(binding.status.message.frame_id)
+    reports = [binding.decode_frame(sid, bytes(m.data)).status for m in frames if m.arbitration_id == sid]
+    hips = [st.tick for st in reports if st is not None and st.outputs["source_l"] == 1.0]
+    assert hips and hips[0] > 150 and hips[-1] < 400  # on the hips during the dropout and return_ms after it
+    res = replay_log(spec, binding, frames)
+    assert res.first is None, str(res.first)
+    idx = [i for i, m in enumerate(frames) if m.arbitration_id == sid][hips[0]]
+    data = bytearray(frames[idx].data)
+    data[0] ^= 0x40  # SourceL (bit 6) off
+    frames[idx] = can.Message(arbitration_id=sid, data=bytes(data), is_extended_id=False)
+    res = replay_log(spec, binding, frames)
+    assert [(d.frame, d.drive, d.recorded, d.expected) for d in res.differences] == [(idx, "status:source_l", 0.0, 1.0)]
+    assert "the status reports source_l = 0.0, the model 1.0" in str(res.first)

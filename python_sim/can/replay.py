@@ -6,7 +6,9 @@ requests, wrong-DLC frames and the supervisor's rules are applied as the runtime
 (`Supervisor` around the model). The runtime answers the SYNCs in order with one command per
 drive, so the j-th command of a drive in the log is tick j's, however late it came: it must
 equal, after the DBC's quantisation, what the model commands. Commands beyond the number of
-SYNCs are the safe state and must be the zero-torque code.
+SYNCs are the safe state and must be the zero-torque code. A status frame that reports outputs
+(the binding's `status.outputs`, such as each leg's phase source) must carry the model's values
+of the tick it names, as its signals code them.
 
 Two faults of the runtime's port cannot be seen in a log: a tick that overran and a transport
 that dropped. When tick k's commands are zero torque where the model commands torque, ticks k..
@@ -37,6 +39,9 @@ class Difference:
     expected: float
 
     def __str__(self) -> str:
+        if self.drive.startswith("status:"):
+            return (f"frame {self.frame} (tick {self.tick}): the status reports {self.drive[7:]} = {self.recorded!r}, "
+                    f"the model {self.expected!r}")
         if self.drive == "status":
             return (f"frame {self.frame} (tick {self.tick}): zero torque without a cause: the status's fault bits "
                     f"{int(self.recorded):#x} show no overrun or transport fault")
@@ -57,6 +62,25 @@ class ReplayResult:
     @property
     def first(self) -> Difference | None:
         return self.differences[0] if self.differences else None
+
+
+class _Reported:
+    """The outputs a status frame reports, as its signals code them, per output values."""
+
+    def __init__(self, binding: Any) -> None:
+        self.binding = binding
+        self.memo: dict[tuple[float, ...], dict[str, float]] = {}
+
+    def __call__(self, reported: dict[str, float]) -> dict[str, float]:
+        names = self.binding.status.outputs
+        key = tuple(reported.get(n, 0.0) for n in names)
+        got = self.memo.get(key)
+        if got is None:
+            frame = next(f for f in self.binding.encode_safe(codec.CanStatus(outputs=dict(zip(names, key, strict=True))))
+                         if f[0] == self.binding.status.message.frame_id)
+            status = self.binding.decode_frame(*frame).status
+            got = self.memo[key] = dict(status.outputs) if status is not None else {}
+        return got
 
 
 class _Quantiser:
@@ -86,6 +110,7 @@ class _Tick:
     ages: dict[str, int]
     expected: dict[str, float] = field(default_factory=dict)
     state: int = 0
+    reported: dict[str, float] = field(default_factory=dict)  # what its status must report
 
 
 class _Replayer:
@@ -96,6 +121,7 @@ class _Replayer:
         self.table = InputTable(spec)
         self.period_us = round(1e6 / spec.rate_hz)
         self.quantised = _Quantiser(binding)
+        self.reported = _Reported(binding)
         self.safe = self.quantised({o.name: o.safe for o in spec.outputs})
         self.ticks: list[_Tick] = []
         self.count: dict[str, int] = {d.name: 0 for d in binding.drives}  # commands seen per drive
@@ -105,6 +131,8 @@ class _Replayer:
     def _step(self, t: _Tick) -> None:
         r = self.sup.step(t.values, t.ages)
         t.expected, t.state = self.quantised(r.outputs), r.status[0]
+        if self.binding.status.outputs:
+            t.reported = self.reported(r.reported)
 
     def sync(self) -> None:
         k = self.sup.tick
@@ -143,11 +171,28 @@ class _Replayer:
         if torque != want:
             self.res.differences.append(Difference(n, min(k, len(self.ticks) - 1), drive, torque, want))
 
-    def status(self, n: int, fault_bits: int) -> None:
+    def status(self, n: int, st: codec.CanStatus) -> None:
         if self.unconfirmed is not None:
-            if not fault_bits & self.port_bits:
-                self.res.differences.append(Difference(n, self.unconfirmed, "status", float(fault_bits), 0.0))
+            if not st.fault_bits & self.port_bits:
+                self.res.differences.append(Difference(n, self.unconfirmed, "status", float(st.fault_bits), 0.0))
             self.unconfirmed = None
+        k = self._tick_of(st.tick)
+        if k is None:
+            return
+        for name, want in self.ticks[k].reported.items():
+            if st.outputs.get(name) != want:
+                self.res.differences.append(Difference(n, k, f"status:{name}", float(st.outputs.get(name, 0.0)), want))
+
+    def _tick_of(self, tick16: int) -> int | None:
+        """The replayed tick a status names (its tick counter is modulo 65536); the safe state's
+        status names the tick after the last and reports the last step's outputs."""
+        last = len(self.ticks) - 1
+        if last < 0:
+            return None
+        if tick16 == (last + 1) & 0xFFFF:
+            return last
+        back = (last - tick16) & 0xFFFF
+        return last - back if back <= last else None
 
 
 def replay_log(spec: ir.Spec, binding: Any, frames: list[can.Message]) -> ReplayResult:
@@ -173,7 +218,7 @@ def replay_log(spec: ir.Spec, binding: Any, frames: list[can.Message]) -> Replay
         elif d.kind == codec.SYNC:
             rp.sync()
         elif d.kind == codec.STATUS and d.status is not None:
-            rp.status(n, d.status.fault_bits)
+            rp.status(n, d.status)
         elif d.kind == codec.COMMAND:
             for drive, torque in d.torques.items():
                 rp.command(n, drive, torque)
