@@ -6,8 +6,13 @@ through both; the state sequence, every output bit pattern (NaN canonicalised) a
 invariants must agree at every tick. Random specs are compiled in batches (a pool drawn once per
 session and real type, a few compiler runs in all) so that examples cost no compiler run.
 
+The default spec also runs its sensor fallback (framework auto) on walks with insole faults of
+every kind (stale, NaN, out of range, stuck, zero) and hip faults (tests/fallback_strategies.py),
+and a count over those strategies' examples shows each situation of the fallback is reached.
+
 Example counts come from the `c_diff_ci` / `c_diff_dev` profiles, chosen as tests/conftest.py
-chooses its profile: CI runs 2 x 600 examples of the default spec and 2 x 1500 of random specs.
+chooses its profile: CI runs 2 x 600 examples of the default spec, 2 x 300 of its fallback and
+2 x 1500 of random specs.
 """
 
 from __future__ import annotations
@@ -34,6 +39,7 @@ from gaitspec.sim.traces.trace import Trace
 
 from .c_diff_strategies import params_for, spec_texts, trace_csv, traces_for
 from .conftest import DEFAULT_SPEC
+from .fallback_strategies import EVENTS, events, fallback_cases, fallback_params
 
 _CI = os.environ.get("HYPOTHESIS_PROFILE", "ci" if os.environ.get("CI") else "dev") == "ci"
 _COMMON: dict[str, Any] = {
@@ -43,7 +49,9 @@ _COMMON: dict[str, Any] = {
 settings.register_profile("c_diff_ci", max_examples=600, **_COMMON)
 settings.register_profile("c_diff_ci_random", max_examples=1500, **_COMMON)  # cheap: small specs, short traces
 settings.register_profile("c_diff_dev", max_examples=60, **_COMMON)
+settings.register_profile("c_diff_ci_fallback", max_examples=300, **_COMMON)
 PROFILE = settings.get_profile("c_diff_ci" if _CI else "c_diff_dev")
+PROFILE_FALLBACK = settings.get_profile("c_diff_ci_fallback" if _CI else "c_diff_dev")
 PROFILE_RANDOM = settings.get_profile("c_diff_ci_random" if _CI else "c_diff_dev")
 POOL_SIZE = 100 if _CI else 20  # random specs per real type
 
@@ -98,6 +106,39 @@ def test_default_spec_c_matches_python(default_model: Built, data: st.DataObject
     params = data.draw(params_for(spec), label="params")
     trace = data.draw(traces_for(spec, max_ticks=300, long_walk=3000), label="trace")
     check_same(spec, trace, params, model)
+
+
+@settings(PROFILE_FALLBACK)
+@given(data=st.data())
+def test_default_spec_fallback_c_matches_python(default_model: Built, data: st.DataObject) -> None:
+    """Framework auto mostly, walks with insole faults of every kind and hip faults."""
+    spec, model = default_model.spec, default_model.model
+    params = data.draw(fallback_params(spec), label="params")
+    case = data.draw(fallback_cases(spec), label="case")
+    check_same(spec, case.trace, params, model)
+
+
+def test_fallback_strategies_cover_the_fallback() -> None:
+    """The fallback strategies reach every situation of the fallback, each in several examples:
+    a leg onto the hips, back to its insole (also at once, the hips failing), stuck detection,
+    and a fault because a leg had neither source (counted on the C, equal to the model)."""
+    spec = load_spec(DEFAULT_SPEC)
+    model = build_c(spec)
+    seen: dict[str, int] = dict.fromkeys(EVENTS, 0)
+
+    @settings(max_examples=150, database=None, derandomize=True, phases=[Phase.generate],
+              suppress_health_check=list(HealthCheck), deadline=None)
+    @given(data=st.data())
+    def count(data: st.DataObject) -> None:
+        params = data.draw(fallback_params(spec))
+        case = data.draw(fallback_cases(spec))
+        with np.errstate(all="ignore"):
+            run = run_c(spec, case.trace, params, model)
+        for e in events(spec, case, params, run):
+            seen[e] += 1
+
+    count()
+    assert all(n >= 5 for n in seen.values()), seen
 
 
 # ---------------------------------------------------------------- random specs
