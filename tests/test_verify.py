@@ -168,18 +168,54 @@ def test_default_spec_verifies_clean(default_report: Report) -> None:
         assert r.verdict in ("proved", "n/a"), r.name
         assert r.arithmetic  # every verdict says which number model it used
     inv = [r for r in default_report.results if r.prop == "invariant"]
-    assert len(inv) == 6 and all(r.method.startswith("k-induction") for r in inv)
+    assert len(inv) == len(load_spec(DEFAULT_SPEC).invariants) and all(r.method.startswith("k-induction") for r in inv)
 
 
-def test_default_spec_reachability_witnesses_replay(default_report: Report) -> None:
-    for r in default_report.results:
+def _check_reachability_witnesses(rep: Report) -> int:
+    """Every reachability witness replays into its state, a return from elsewhere; the count."""
+    n = 0
+    for r in rep.results:
         if r.prop != "reachability":
             continue
         m = r.name.split()[1]
-        for state, w in r.witnesses.items():
+        for key, w in r.witnesses.items():
+            state, _, kind = key.partition(" ")
             res = replay_python(w)
             names = res.state_names[m]
-            assert names[int(res.states[m][w.ticks - 1])] == state
+            assert names[int(res.states[m][w.ticks - 1])] == state, key
+            if kind == "(re-entered)":
+                assert w.ticks >= 2 and names[int(res.states[m][w.ticks - 2])] != state, key
+            n += 1
+    return n
+
+
+def test_default_spec_reachability_witnesses_replay(default_report: Report) -> None:
+    assert _check_reachability_witnesses(default_report) > 0
+    for r in default_report.results:
+        if r.prop == "reachability":  # every machine's initial state is left and entered again
+            m = next(mm for mm in load_spec(DEFAULT_SPEC).machines if mm.name == r.name.split()[1])
+            assert m.states[m.initial].name in r.data["reentered"], r.detail
+
+
+def test_default_spec_proves_the_fallback(default_report: Report) -> None:
+    """Issue 13's proofs: no torque once a leg has neither source, the rate bound with ramps on
+    across a switch, the fallback entered and left again, its guards deterministic."""
+    by_name = {r.name: r for r in default_report.results}
+    fs = by_name["fault safety"]
+    counted = {str(c["framework"]): sorted(g for g, u in row["groups"].items() if u["counted"])
+               for row in fs.data["sources"] for c in row["configs"]}
+    assert counted["auto"] == ["leg_l", "leg_r"], fs.detail
+    assert all(not v for f, v in counted.items() if f != "auto"), fs.detail
+    for side in ("l", "r"):
+        src = by_name[f"reachability src_{side}"]
+        assert "hips" in src.data["reached"] and "feet" in src.data["reentered"], src.detail
+        assert by_name[f"determinism src_{side}"].verdict == "proved"
+        rate = by_name[f"torque rate tau_{side}"]
+        assert rate.verdict == "proved" and rate.data["excluded"] == ["none"], rate.detail
+        assert {c["shape"] for c in rate.data["configs"]} == {"linear", "smoothstep", "minjerk", "cosine"}
+        assert "a switch between sources included" in rate.detail
+    assert by_name["invariant fallback_has_its_source"].verdict == "proved"
+    assert not any(r.name.startswith("fault recovery src_") for r in default_report.results)  # a fallback, not a fault
 
 
 def test_hip_sensors_only_matter_in_the_actuators_velocity_framework() -> None:
@@ -187,9 +223,11 @@ def test_hip_sensors_only_matter_in_the_actuators_velocity_framework() -> None:
     rel = relevance(spec)
     assert rel is not None
     _, per = rel
-    assert per["hip_vel_l"] and all(env["framework"] == 2 for env in per["hip_vel_l"])
-    assert per["fsr_l"] and all(env["framework"] != 2 for env in per["fsr_l"])
-    assert len(per["emg"]) == len(per["enable"]) == 12
+    members = next(p for p in spec.params if p.name == "framework").members
+    hips = {members.index(f) for f in ("actuators_velocity", "auto") if f in members}
+    assert per["hip_vel_l"] and all(env["framework"] in hips for env in per["hip_vel_l"])
+    assert per["fsr_l"] and all(members[env["framework"]] != "actuators_velocity" for env in per["fsr_l"])
+    assert len(per["emg"]) == len(per["enable"]) == len(members) * 4  # x hip_sign x stance_cross
 
 
 def test_small_base_verifies_clean() -> None:
@@ -206,7 +244,14 @@ DEFECT_VERDICTS = {
     "ramp_too_steep": ("torque_rate", "violated"),
     "fault_trap": ("fault_recovery", "violated"),
     "fault_escape": ("fault_safety", "violated"),
+    "sources_no_fault": ("fault_safety", "violated"),
+    "rate_without_when": ("torque_rate", "violated"),
 }
+
+
+# The ramp-shape choice makes the float proofs of the other properties slow (tens of seconds):
+# they are small_base's, so only the one that differs is checked.
+DEFECT_ONLY = {"rate_without_when": ("torque_rate",)}
 
 
 @pytest.mark.parametrize("name", sorted(DEFECT_VERDICTS))
@@ -214,7 +259,8 @@ def test_defect_gets_its_verdict_and_a_replaying_counterexample(name: str, tmp_p
     spec = load_spec(DEFECTS / f"{name}.yaml")
     use_c = _have_c()
     # Wide solver limits: each defect takes seconds, but a busy machine once left one unknown.
-    rep = verify(spec, out_dir=tmp_path, runners=replay_runners(use_c), budget=Budget(query_ms=120_000, property_s=300.0))
+    rep = verify(spec, out_dir=tmp_path, runners=replay_runners(use_c), budget=Budget(query_ms=120_000, property_s=300.0),
+                 **({"only": DEFECT_ONLY[name]} if name in DEFECT_ONLY else {}))
     assert rep.status == 1
     prop, verdict = DEFECT_VERDICTS[name]
     failed = rep.failed()
@@ -230,6 +276,64 @@ def test_defect_gets_its_verdict_and_a_replaying_counterexample(name: str, tmp_p
     csv_path = Path(r.trace)
     assert csv_path.read_text().splitlines()[0].split(",") == csv_columns(spec)
     assert json.loads(csv_path.with_suffix(".params.json").read_text())["set"] == r.witness.set_args()
+    if name == "sources_no_fault":  # both sources dead, in auto, and the torque still flows
+        assert r.data["groups"] == ["leg"] and sorted(r.data["inputs"]) == ["force", "hip"], r.detail
+        assert "framework=auto" in r.witness.set_args() and "hip invalid" in r.replayed
+    if name == "rate_without_when":  # the instant switch is what breaks the bound
+        assert r.data["worst"]["shape"] == "none" and "ramp=none" in r.witness.set_args()
+
+
+# ------------------------------------------------------------------ redundant sources
+
+
+def _fault_sources(r: Any) -> dict[str, bool]:
+    """framework -> whether the group 'leg' counts there, from the fault-safety JSON data."""
+    return {str(c["framework"]): row["groups"]["leg"]["counted"] for row in r.data["sources"] for c in row["configs"]}
+
+
+def test_two_sources_verify_clean_with_the_fallback_and_its_return() -> None:
+    rep = verify(load_spec(SPECS / "small_sources.yaml"), runners=replay_runners(False))
+    assert rep.status == 0, rep.to_text()
+    by_name = {r.name: r for r in rep.results}
+    fs = by_name["fault safety"]
+    assert fs.verdict == "proved" and _fault_sources(fs) == {"force_only": False, "auto": True}, fs.detail
+    assert "framework in {auto}: leg counted (force | hip)" in fs.detail
+    assert "framework in {force_only}: leg ignored (only force used)" in fs.detail
+    assert by_name["determinism src"].verdict == "proved"  # listed although no two guards compete
+    src = by_name["reachability src"]
+    assert src.data["reached"] == {"hip": 0} and src.data["reentered"] == {"force": 1}, src.detail
+    assert _check_reachability_witnesses(rep) == 6  # hip, force again; stance, swing, fault, idle again
+    assert json.loads(rep.to_json())["results"][[r.name for r in rep.results].index("fault safety")]["data"]["sources"]
+
+
+def test_without_the_source_group_a_dead_force_sensor_alone_must_stop_the_torque(tmp_path: Path) -> None:
+    """The same controller without `safety.sources`: in auto the hip carries on while the force
+    sensor is dead, which the ordinary rule (each used input alone) refutes with a replaying run."""
+    text = (SPECS / "small_sources.yaml").read_text()
+    plain = tmp_path / "no_sources.yaml"
+    plain.write_text(text.replace("  sources:\n    leg: [force, hip]\n", ""))
+    rep = verify(load_spec(plain), out_dir=tmp_path, runners=replay_runners(False), only=("fault_safety",),
+                 budget=Budget(query_ms=120_000, property_s=300.0))
+    r = rep.results[0]
+    assert r.verdict == "violated" and len(r.data["inputs"]) == 1 and "sources" not in r.data, rep.to_text()
+    assert r.witness is not None and "framework=auto" in r.witness.set_args()
+    assert r.replayed.startswith("confirmed"), r.replayed
+
+
+def test_a_group_the_torque_does_not_fall_back_on_is_ignored() -> None:
+    rep = verify(load_spec(DEFECTS / "sources_unused.yaml"), runners=replay_runners(False), only=("fault_safety",))
+    r = rep.results[0]
+    assert r.verdict == "proved" and not any(_fault_sources(r).values()), r.detail
+    assert "every configuration: leg ignored (only force used)" in r.detail
+    assert r.data["sources"][0]["ordinary"] == ["enable", "force"]
+
+
+def test_a_rate_bound_with_when_leaves_out_the_instant_switch() -> None:
+    rep = verify(load_spec(DEFECTS / "rate_when.yaml"), runners=replay_runners(False), only=("torque_rate",))
+    r = rep.results[0]
+    assert r.verdict == "proved" and r.data["excluded"] == ["none"] and r.data["when"] == "ramp != none", r.detail
+    assert [c["shape"] for c in r.data["configs"]] == ["linear", "linear"]
+    assert "shapes excluded by it: none" in r.detail
 
 
 def test_cli_simulate_replays_the_invariant_counterexample(tmp_path: Path) -> None:

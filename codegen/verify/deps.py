@@ -2,9 +2,12 @@
 
 - which inputs the torque outputs depend on, for each choice of the enum and bool parameters
   that steer the logic (a stale hip sensor must stop the exoskeleton in the actuators-velocity
-  framework, but is simply unused with foot sensors);
+  framework, but is simply unused with foot sensors); a machine state that no transition with
+  a guard not false under the choice can enter is never occupied, so reading it is false;
+- for each group of redundant sources (`safety.sources`), which alternatives count under each
+  choice (the torque uses all their inputs), and so what fault safety demands there;
 - which machine states are fault states: targets of a transition whose guard can be made true
-  by a failed validity check.
+  by a failed validity check alone.
 """
 
 from __future__ import annotations
@@ -62,6 +65,26 @@ class DepAnalysis:
         self.memo: dict[int, _Deps] = {}
         self.machine_memo: dict[int, frozenset[str]] = {}
         self.visiting: set[int] = set()
+        self.reach_memo: dict[int, frozenset[int]] = {}
+
+    def reachable(self, m: ir.Machine) -> frozenset[int]:
+        """States of `m` reachable over transitions whose guard is not false under `env` (with
+        `framework: foot_sensors` a fallback state that only `auto` enters is never occupied)."""
+        got = self.reach_memo.get(m.index)
+        if got is not None:
+            return got
+        self.reach_memo[m.index] = frozenset(range(len(m.states)))  # while computing: any state
+        seen = {m.initial}
+        todo = [m.initial]
+        while todo:
+            s = todo.pop()
+            for t in m.outgoing(s):
+                if t.dst not in seen and self.of(t.guard).const is not False:
+                    seen.add(t.dst)
+                    todo.append(t.dst)
+        res = frozenset(seen)
+        self.reach_memo[m.index] = res
+        return res
 
     def machine(self, m: ir.Machine) -> frozenset[str]:
         got = self.machine_memo.get(m.index)
@@ -102,6 +125,11 @@ class DepAnalysis:
         if isinstance(e, ir.SignalRef):
             return self.of(e.signal.expr)
         if isinstance(e, ir.InState):
+            reach = self.reachable(e.machine)
+            if e.state not in reach:
+                return _Deps(False, none)
+            if len(reach) == 1:
+                return _Deps(True, none)
             return _Deps(None, self.machine(e.machine))
         if isinstance(e, ir.StateOut):
             out = set(self.machine(e.machine))
@@ -124,6 +152,11 @@ class DepAnalysis:
                 return b
             if b.const is not None:
                 return a
+            return _Deps(None, a.inputs | b.inputs)
+        if isinstance(e, ir.Binary) and e.op in ("==", "!=") and e.left.ty is Ty.BOOL:
+            a, b = self.of(e.left), self.of(e.right)
+            if a.const is not None and b.const is not None:
+                return _Deps((a.const == b.const) == (e.op == "=="), none)
             return _Deps(None, a.inputs | b.inputs)
         if isinstance(e, ir.Cond):
             c = self.of(e.cond)
@@ -160,6 +193,76 @@ def relevance(spec: ir.Spec) -> tuple[list[ir.Param], dict[str, list[dict[str, i
     return steering_params(spec), out
 
 
+# ------------------------------------------------------------------ redundant sources
+
+Alternative = tuple[str, ...]  # the names of an alternative's inputs
+
+
+@dataclass(frozen=True)
+class SourceUse:
+    """One source group (`safety.sources`) in one configuration: the alternatives the torque
+    uses whole (counting) and the others. With fewer than two counting it is ignored."""
+
+    group: str
+    counting: tuple[Alternative, ...]
+    unused: tuple[Alternative, ...]
+
+    @property
+    def counts(self) -> bool:
+        return len(self.counting) >= 2
+
+
+@dataclass(frozen=True)
+class FaultRule:
+    """What fault safety demands in one configuration: zero torque once an `ordinary` input
+    has been invalid for the bound, or once, in some counting group, every counting
+    alternative has an input invalid for the bound."""
+
+    ordinary: frozenset[str]
+    groups: tuple[SourceUse, ...]  # every declared group, counted or not
+
+    def counting(self) -> tuple[SourceUse, ...]:
+        return tuple(g for g in self.groups if g.counts)
+
+
+def fault_rule(spec: ir.Spec, used: frozenset[str]) -> FaultRule:
+    """The rule for a configuration whose torque uses the inputs `used`."""
+    groups = []
+    for g in spec.sources:
+        alts = [tuple(i.name for i in alt) for alt in g.alternatives]
+        counting = tuple(a for a in alts if set(a) <= used)
+        groups.append(SourceUse(g.name, counting, tuple(a for a in alts if a not in counting)))
+    grouped = {i for g in groups if g.counts for a in g.counting for i in a}
+    return FaultRule(frozenset(used - grouped), tuple(groups))
+
+
+def fault_rules(spec: ir.Spec) -> tuple[list[ir.Param], list[tuple[dict[str, int], FaultRule]]] | None:
+    """The fault rule of every steering configuration (None: too many configurations)."""
+    cfgs = configs(spec)
+    if cfgs is None:
+        return None
+    return steering_params(spec), [(env, fault_rule(spec, torque_inputs(spec, env))) for env in cfgs]
+
+
+def describe_configs(params: list[ir.Param], envs: list[dict[str, int]]) -> str:
+    """A short text for a set of configurations: 'framework in {auto}', 'every configuration'."""
+    if not params:
+        return "every configuration"
+
+    def member(p: ir.Param, v: int) -> str:
+        return p.members[v] if p.kind is Ty.ENUM else ("true" if v else "false")
+
+    values = {p.name: sorted({env[p.name] for env in envs}) for p in params}
+    size = 1
+    for p in params:
+        size *= len(values[p.name])
+    if size == len(envs):  # a product of per-parameter choices: name each restricted one
+        parts = [f"{p.name} in {{{', '.join(member(p, v) for v in values[p.name])}}}" for p in params
+                 if len(values[p.name]) < (len(p.members) if p.kind is Ty.ENUM else 2)]
+        return ", ".join(parts) or "every configuration"
+    return "; ".join(", ".join(f"{p.name}={member(p, env[p.name])}" for p in params) for env in envs)
+
+
 # ------------------------------------------------------------------ fault states
 
 
@@ -182,10 +285,12 @@ def _negative_valid(e: ir.Expr, positive: bool) -> bool:
 
 
 def fault_states(spec: ir.Spec) -> dict[int, set[int]]:
-    """Per machine index, the states entered when a validity check fails."""
+    """Per machine index, the states entered when a validity check fails: by a transition whose
+    guard reads validity only under negation. A guard that also needs a check to pass (a
+    switch to a backup source: `not insole_ok and hips_ok`) enters a fallback, not a fault."""
     out: dict[int, set[int]] = {}
     for m in spec.machines:
         for t in m.transitions:
-            if t.dst != t.src and _negative_valid(t.guard, True):
+            if t.dst != t.src and _negative_valid(t.guard, True) and not _negative_valid(t.guard, False):
                 out.setdefault(m.index, set()).add(t.dst)
     return out

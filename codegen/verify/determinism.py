@@ -104,4 +104,15 @@ def check_machine(spec: ir.Spec, m: ir.Machine, depth: int, budget: Budget) -> P
 
 
 def check_all(spec: ir.Spec, depth: int, budget: Budget) -> list[PropertyResult]:
-    return [check_machine(spec, m, depth, budget) for m in spec.machines if pairs(m)]
+    """One verdict per machine; a machine whose states each have at most one transition per
+    priority is deterministic by construction (listed, so that every guard is accounted for)."""
+    out = []
+    for m in spec.machines:
+        if pairs(m):
+            out.append(check_machine(spec, m, depth, budget))
+            continue
+        n = len(m.transitions)
+        out.append(PropertyResult(prop="determinism", name=f"determinism {m.name}", verdict="proved", method="static",
+                                  arithmetic="none (control only)",
+                                  detail=f"{n} transition{'s' if n != 1 else ''}, no two of equal priority leave one state"))
+    return out

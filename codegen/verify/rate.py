@@ -9,10 +9,18 @@ safety stop, allowed to be immediate. Every shape the ramp can take and both dir
 checked at the shortest duration the declared ranges allow (tick-rounded: n = ceil(ms * rate /
 1000) ticks, T = n / rate). A configuration over the limit is reported with its numbers, the
 shortest admissible duration, and a run that triggers it.
+
+A bound declared with `when` (`max_rate: {out: {limit, when}}`, a condition over enum and bool
+parameters) is checked only for the shapes the condition admits: a shape is excluded when the
+condition is false for every value of the other parameters it reads, and the report names the
+shapes excluded. The bound is on the ramp, so it covers every change of the ramp's target,
+whatever causes it: a switch between redundant sources (`safety.sources`) moves the target
+through the ramp like any phase change; only the fault's constant branch is immediate.
 """
 
 from __future__ import annotations
 
+import itertools
 import math
 import time
 from dataclasses import dataclass
@@ -24,6 +32,7 @@ from .. import ir
 from ..semantics import ms_to_ticks, round_real, shape_members
 from .arith import make_arith
 from .cex import Witness, extract
+from .deps import DepAnalysis
 from .encode import Frame
 from .engine import Budget, find
 from .intervals import bound
@@ -70,6 +79,28 @@ def _ticks_range(spec: ir.Spec, d: ir.Duration) -> tuple[float, int]:
     return lo, ms_to_ticks(round_real(lo, spec.real), spec.rate_hz)
 
 
+def _when_text(when: ir.Expr) -> str:
+    """The condition as the spec reads it (its line is in the spec; the IR keeps no text)."""
+    def go(e: ir.Expr) -> str:
+        if isinstance(e, ir.EnumIs):
+            return f"{e.param.name} == {e.param.members[e.member]}"
+        if isinstance(e, ir.ParamRef):
+            return e.param.name
+        if isinstance(e, ir.Const):
+            return "true" if e.value else "false"
+        if isinstance(e, ir.Unary):
+            if isinstance(e.arg, ir.EnumIs):
+                return f"{e.arg.param.name} != {e.arg.param.members[e.arg.member]}"
+            return f"not ({go(e.arg)})"
+        if isinstance(e, ir.Binary):
+            return f"({go(e.left)} {e.op} {go(e.right)})"
+        if isinstance(e, ir.Cond):
+            return f"(if {go(e.cond)} then {go(e.then)} else {go(e.other)})"
+        return "?"
+
+    return go(when)
+
+
 def _discrete_peak(shape: str, n: int, dT: float) -> float:
     """Largest change between consecutive ticks of a dT ramp of n ticks (exact shapes)."""
     if n <= 0 or shape == "none":
@@ -89,6 +120,34 @@ def check_all(spec: ir.Spec, depth: int, budget: Budget, deadline: float) -> lis
             for n, lim in spec.max_rate.items()]
 
 
+def _when_params(when: ir.Expr) -> list[ir.Param]:
+    seen: dict[str, ir.Param] = {}
+    for e in ir.walk(when):
+        if isinstance(e, ir.EnumIs) or (isinstance(e, ir.ParamRef) and e.param.kind is ir.Ty.BOOL):
+            seen.setdefault(e.param.name, e.param)
+    return list(seen.values())
+
+
+def admitted_shapes(spec: ir.Spec, ramp: ir.Ramp, when: ir.Expr | None) -> dict[str, dict[str, int] | None]:
+    """Each shape of `ramp` that `when` admits, with a configuration of the parameters `when`
+    reads in which it holds (None: `when` is absent or reads nothing); excluded shapes are absent."""
+    members = shape_members(ramp)
+    if when is None:
+        return dict.fromkeys(members)
+    ps = _when_params(when)
+    sel = ramp.shape_param
+    if sel is not None and sel.name not in {p.name for p in ps}:
+        ps.append(sel)
+    sizes = [len(p.members) if p.kind is ir.Ty.ENUM else 2 for p in ps]
+    out: dict[str, dict[str, int] | None] = {}
+    for combo in itertools.product(*[range(n) for n in sizes]):
+        env = dict(zip([p.name for p in ps], combo, strict=True))
+        shape = members[env[sel.name]] if sel is not None else members[0]
+        if shape not in out and DepAnalysis(spec, env).of(when).const is not False:
+            out[shape] = env  # a condition that is not a constant here cannot exclude the shape
+    return {sh: out[sh] for sh in dict.fromkeys(members) if sh in out}
+
+
 def _check_output(spec: ir.Spec, o: ir.Output, limit: float, depth: int, budget: Budget, deadline: float) -> PropertyResult:
     t0 = time.monotonic()
     base: dict[str, Any] = dict(prop="torque_rate", name=f"torque rate {o.name}", arithmetic="double (CasADi exact derivatives)")
@@ -99,11 +158,25 @@ def _check_output(spec: ir.Spec, o: ir.Output, limit: float, depth: int, budget:
                               seconds=time.monotonic() - t0)
     r, gain, note = src
     assert r.ramp is not None
+    when = spec.max_rate_when.get(o.name)
+    admitted = admitted_shapes(spec, r.ramp, when)
+    excluded = [sh for sh in dict.fromkeys(shape_members(r.ramp)) if sh not in admitted]
+    when_lines: list[str] = []
+    if when is not None:
+        when_lines.append(f"checked where {_when_text(when)} holds"
+                          + (f"; shapes excluded by it: {', '.join(excluded)}" if excluded else "; it excludes no shape"))
+    if spec.sources:
+        when_lines.append("the bound is on the ramp, so it covers every change of its target, a switch between sources "
+                          "included: such a switch does not pass through the fault (the only immediate path)")
+    if not admitted:
+        return PropertyResult(**base, verdict="n/a", method="not checked",
+                              detail="\n".join([*when_lines, "the condition admits no shape of the ramp"]),
+                              data={"output": o.name, "limit": limit, "excluded": excluded}, seconds=time.monotonic() - t0)
     lo, hi = bound(r.expr)
     span_lo, span_hi = max(lo, r.lo), min(hi, r.hi)
     dT = max(span_hi - span_lo, 0.0) * gain
     configs: list[Config] = []
-    for shape in dict.fromkeys(shape_members(r.ramp)):
+    for shape in admitted:
         for direction, d in (("on", r.ramp.on), ("off", r.ramp.off)):
             ms, n = _ticks_range(spec, d)
             if shape == "none":
@@ -115,6 +188,7 @@ def _check_output(spec: ir.Spec, o: ir.Output, limit: float, depth: int, budget:
     lines = [f"step dT = {dT:g} ({r.name} spans [{span_lo:g}, {span_hi:g}]" + (f", times a factor bounded by {gain:g}" if o is not r else "") + f"); limit {limit:g}/s"]
     if note:
         lines.append(note)
+    lines += when_lines
     table = []
     for c in configs:
         need = min_duration_s(c.shape, dT, limit)
@@ -126,12 +200,15 @@ def _check_output(spec: ir.Spec, o: ir.Output, limit: float, depth: int, budget:
         flag = "OVER" if c in over else "ok"
         lines.append(f"{flag:4} {c.shape:10} {c.direction:3} {where}: {c.ticks} ticks, peak {c.peak:.4g}/s "
                      f"(per tick {c.discrete:.4g}/s), needs >= {need_txt}")
-    data = {"output": o.name, "limit": limit, "dT": dT, "configs": table}
+    data: dict[str, Any] = {"output": o.name, "limit": limit, "dT": dT, "configs": table}
+    if when is not None:
+        data["when"] = _when_text(when)
+        data["excluded"] = excluded
     if not over:
         return PropertyResult(**base, verdict="proved", method="peak of the exact derivative, every shape and direction at the shortest duration",
                               detail="\n".join(lines), data=data, seconds=time.monotonic() - t0)
     worst = max(over, key=lambda c: c.peak)
-    w = _witness(spec, r, worst, limit, gain, depth, budget, deadline)
+    w = _witness(spec, r, worst, limit, gain, depth, budget, deadline, admitted[worst.shape])
     if w is None:
         lines.append("no run triggering the worst configuration was found within the search depth")
     data["worst"] = {"shape": worst.shape, "direction": worst.direction, "ticks": worst.ticks, "peak_rate": worst.peak}
@@ -140,11 +217,12 @@ def _check_output(spec: ir.Spec, o: ir.Output, limit: float, depth: int, budget:
 
 
 def _witness(spec: ir.Spec, r: ir.Output, c: Config, limit: float, gain: float, depth: int, budget: Budget,
-             deadline: float) -> Witness | None:
+             deadline: float, env: dict[str, int] | None) -> Witness | None:
     """A run with the worst configuration in which the ramp of `r` starts a step large enough
-    to exceed the limit, followed by enough unchanged ticks for the ramp to finish."""
+    to exceed the limit, followed by enough unchanged ticks for the ramp to finish; `env`
+    fixes the parameters a `when` reads to values where it holds."""
     assert r.ramp is not None
-    fixed: dict[str, float] = {}
+    fixed: dict[str, float] = {k: float(v) for k, v in (env or {}).items()}
     if r.ramp.shape_param is not None:
         fixed[r.ramp.shape_param.name] = float(r.ramp.shape_param.members.index(c.shape))
     if c.duration.param is not None:

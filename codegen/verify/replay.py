@@ -91,7 +91,7 @@ def _confirm_one(r: PropertyResult, res: RunOutcome) -> tuple[bool, str]:
         nonzero = [o for o in r.data["outputs"] if res.outputs[o][k] != 0.0]
         bad = [i.name for i in spec.inputs if i.name in r.data["inputs"] and all(_invalid(w, i, j) for j in range(k - n, k + 1))]
         vals = ", ".join(f"{o}={res.outputs[o][k]:g}" for o in nonzero)
-        ok = bool(nonzero and bad)
+        ok = bool(nonzero) and bool(bad) and len(bad) == len(r.data["inputs"])  # a source group: all its dead inputs
         return ok, f"at tick {k}, {', '.join(bad) or 'no input'} invalid for {n + 1} ticks and {vals or 'all torque zero'}"
     if r.prop == "determinism":
         m = next(mm for mm in spec.machines if mm.name == r.data["machine"])
