@@ -20,6 +20,7 @@ import pytest
 from gaitspec import ir
 from gaitspec.sim.native import m4f
 from gaitspec.sim.native.cbridge import first_difference, run_c
+from gaitspec.sim.synthetic import GaitParams, SensorFault, synthetic_trace
 from gaitspec.sim.traces.runner import run_python
 from gaitspec.sim.traces.trace import NEVER_MS, Trace
 from gaitspec.sim.traces.tracefile import bundled_recording, load_trace
@@ -100,6 +101,20 @@ def test_m4f_matches_x86(default_spec: ir.Spec, tmp_path: Path, name: str, opt: 
         assert (states == 0).any() and (states == 4).any()  # reached disabled and fault
     else:
         assert len(set(states.tolist())) >= 3  # walking: double and both single stances
+
+
+def test_m4f_auto_insole_failing_mid_walk(default_spec: ir.Spec, tmp_path: Path) -> None:
+    """Framework auto on a synthetic walk whose left insole drops out for a second: the left leg
+    goes onto the hip encoders and comes back, on the M4F as in the model, without a fault."""
+    fault = SensorFault(at_s=1.5, duration_s=1.0, input="fsr_l", kind="dropout")
+    trace = synthetic_trace(default_spec, GaitParams(duration_s=(TICKS - 1) / 100.0, events=(fault,)), rate_hz=100.0)
+    params = {"framework": "auto", "return_ms": 300}
+    run = _check(default_spec, trace, params, tmp_path, "-O2")
+    assert run.result is not None
+    source = run.result.outputs["source_l"]
+    assert source[:150].max() == 0 and source[160:250].min() == 1 and source[-50:].max() == 0
+    assert run.result.outputs["source_r"].max() == 0
+    assert not (run.result.states["gait"] == 4).any()
 
 
 def test_m4f_matches_x86_float64(default_spec: ir.Spec, tmp_path: Path) -> None:
