@@ -180,7 +180,7 @@ def fallback_cases(draw: st.DrawFn, spec: ir.Spec, min_ticks: int = 60, max_tick
         # Half of them begin inside an insole fault: neither source of that leg is usable then.
         inside = [f for f in faults if f.input in INSOLES]
         start = None
-        if inside and draw(st.booleans()):
+        if inside and draw(st.integers(0, 1)) == 1:
             f = draw(st.sampled_from(inside))
             start = draw(st.integers(f.start, f.stop - 1))
         faults.append(draw(faults_of(spec, draw(st.sampled_from(HIPS)), n, INVALID_KINDS, start=start)))
@@ -308,7 +308,7 @@ def param_ticks(spec: ir.Spec, params: dict[str, Any], name: str) -> int:
 def _clusters(spec: ir.Spec, trace: Trace, name: str) -> tuple[np.ndarray, np.ndarray]:
     """The 8-sensor back and front cluster sums, added in the written order in the real type."""
     real = np.float32 if spec.real == "float32" else np.float64
-    v = np.asarray(trace.values[name], dtype=real)
+    v: np.ndarray = np.asarray(trace.values[name], dtype=real)
     back = ((v[:, 0] + v[:, 1]) + v[:, 2]) + v[:, 3]
     front = ((v[:, 4] + v[:, 5]) + v[:, 6]) + v[:, 7]
     return back, front

@@ -308,7 +308,7 @@ def test_ramped_torque_step_at_a_switch_within_the_ramp_bound(built: Built, data
     assume(switches.size > 0)
     p = {q.name: q for q in spec.params}
     real = {n: param_value(spec, params, n) for n in ("k_myo", "emg_max", "k_double", "k_single", "k_swing")}
-    tau_exo = real["k_myo"] * min(max(np.float32(emg) / real["emg_max"], 0.0), 1.0)
+    tau_exo = real["k_myo"] * min(max(float(np.float32(emg)) / real["emg_max"], 0.0), 1.0)
     spread = max(real["k_double"], real["k_single"], real["k_swing"])  # targets lie in [0, spread]
     n = min(param_ticks(spec, params, "ramp_on_ms"), param_ticks(spec, params, "ramp_off_ms"))
     assert n >= ms_to_ticks(float(p["ramp_on_ms"].lo), spec.rate_hz) >= 1
