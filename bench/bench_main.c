@@ -5,7 +5,8 @@
  * usage: bench TRACE.bin FRAMEWORK RAMP RAMP_ON_MS RAMP_OFF_MS OUT.bin
  * TRACE.bin: uint32 ticks, then ticks x 20 float values (fsr_l[8], fsr_r[8], hip_vel_l,
  * hip_vel_r, emg, enable), then ticks x 6 uint32 ages, in that input order.
- * OUT.bin: ticks x (4 float outputs + 3 uint8 machine states, padded to 4 bytes). */
+ * OUT.bin: ticks x (6 float outputs k_l, k_r, tau_l, tau_r, source_l, source_r, then 5 uint8
+ * machine states src_l, src_r, leg_l, leg_r, gait, padded to 32 bytes). */
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -16,6 +17,8 @@ typedef hw_inputs inputs_t;
 typedef hw_params params_t;
 typedef hw_state state_t;
 typedef hw_outputs outputs_t;
+#define SRC_L(s) ((s).src[0])
+#define SRC_R(s) ((s).src[1])
 #define STATE_L(s) ((s).leg[0])
 #define STATE_R(s) ((s).leg[1])
 #define STATE_G(s) ((s).gait)
@@ -25,6 +28,8 @@ typedef carry_assist_inputs inputs_t;
 typedef carry_assist_params params_t;
 typedef carry_assist_state state_t;
 typedef carry_assist_outputs outputs_t;
+#define SRC_L(s) ((s).src_l)
+#define SRC_R(s) ((s).src_r)
 #define STATE_L(s) ((s).leg_l)
 #define STATE_R(s) ((s).leg_r)
 #define STATE_G(s) ((s).gait)
@@ -71,7 +76,7 @@ int main(int argc, char **argv)
     state_t s;
     inputs_t in;
     outputs_t o;
-    const size_t row = 4 * sizeof(float) + 4;
+    const size_t row = 6 * sizeof(float) + 8;
 
     if (argc != 7) {
         fprintf(stderr, "usage: %s TRACE.bin FRAMEWORK RAMP RAMP_ON_MS RAMP_OFF_MS OUT.bin\n", argv[0]);
@@ -116,9 +121,13 @@ int main(int argc, char **argv)
         memcpy(r + 4, &o.k_r, sizeof(float));
         memcpy(r + 8, &o.tau_l, sizeof(float));
         memcpy(r + 12, &o.tau_r, sizeof(float));
-        r[16] = (unsigned char)STATE_L(s);
-        r[17] = (unsigned char)STATE_R(s);
-        r[18] = (unsigned char)STATE_G(s);
+        memcpy(r + 16, &o.source_l, sizeof(float));
+        memcpy(r + 20, &o.source_r, sizeof(float));
+        r[24] = (unsigned char)SRC_L(s);
+        r[25] = (unsigned char)SRC_R(s);
+        r[26] = (unsigned char)STATE_L(s);
+        r[27] = (unsigned char)STATE_R(s);
+        r[28] = (unsigned char)STATE_G(s);
     }
     f = fopen(argv[6], "wb");
     if (!f || fwrite(out, row, ticks, f) != ticks) {

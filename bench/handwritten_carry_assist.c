@@ -1,9 +1,9 @@
 /* Hand-written carry_assist step, written directly from spec/carry_assist.yaml as an embedded
- * engineer would without a generator (as of the spec's defaults and signals when it was written): per-leg arrays, lazily evaluated checks (the foot sensors
- * are only summed and range-checked in the foot-sensor frameworks, the hip detectors only
- * evaluated in the actuators-velocity one), no tick counter for the gait machine (nothing reads
- * it). It keeps the reference semantics bit for bit: the filters and prev() values advance every
- * tick whatever the framework, the ramps and saturations round as the spec's model does.
+ * engineer would without a generator: per-leg arrays, each leg on its foot rules or its hip
+ * rules (never both tested), the insole range checks done once, a tick counter only for the
+ * fault wait (the gait machine's only timed transition). It keeps the reference semantics bit
+ * for bit: the filters, prev() values and stuck-detection counters advance every tick whatever
+ * the framework, the ramps and saturations round as the spec's model does.
  * bench/step_cost.py checks that it and the generated step give identical outputs. */
 #include "handwritten_carry_assist.h"
 
@@ -41,8 +41,15 @@ void hw_params_init(hw_params *p)
     p->hip_lp_ms = 0.0f;
     p->debounce_ms = 100.0f;
     p->ramp = HW_RAMP_NONE;
-    p->ramp_on_ms = 0.0f;
-    p->ramp_off_ms = 0.0f;
+    p->ramp_on_ms = 100.0f;
+    p->ramp_off_ms = 100.0f;
+    p->stuck_tol = 1.0f;
+    p->stuck_ms = 1500.0f;
+    p->moving_ms = 1000.0f;
+    p->return_ms = 1000.0f;
+    p->stuck_ticks = ms_to_ticks((double)p->stuck_ms);
+    p->moving_ticks = ms_to_ticks((double)p->moving_ms);
+    p->return_ticks = ms_to_ticks((double)p->return_ms);
     p->debounce_ticks = ms_to_ticks((double)p->debounce_ms);
     p->ramp_on_ticks = ms_to_ticks((double)p->ramp_on_ms);
     p->ramp_off_ticks = ms_to_ticks((double)p->ramp_off_ms);
@@ -68,7 +75,10 @@ void hw_init(hw_state *s)
 {
     int i;
     for (i = 0; i < 2; i++) {
+        s->src[i] = HW_SRC_FEET;
         s->leg[i] = HW_STANCE;
+        s->prev_sum[i] = s->prev_back[i] = s->prev_front[i] = 0.0f;
+        s->still_sum[i] = s->still_back[i] = s->still_front[i] = s->usable[i] = 0u;
         s->leg_ticks[i] = 0u;
         s->lp[i] = 0.0f;
         s->prev[i] = 0.0f;
@@ -81,18 +91,21 @@ void hw_init(hw_state *s)
         s->ramp[i].n = 0u;
     }
     s->gait = HW_DISABLED;
+    s->fault_ticks = 0u;
     s->started = false;
 }
 
+/* All 8 sensors within [lo, hi] (false for NaN). Counted without an early exit: an insole is
+ * checked every tick (its return timer runs whatever the framework), and the loop without
+ * branches lets the compiler test four sensors at a time. */
 static inline bool in_range(const float *x, float lo, float hi)
 {
+    unsigned n = 0u;
     int k;
     for (k = 0; k < 8; k++) {
-        if (!(x[k] >= lo && x[k] <= hi)) {
-            return false;
-        }
+        n += (unsigned)(x[k] >= lo) & (unsigned)(x[k] <= hi);
     }
-    return true;
+    return n == 8u;
 }
 
 static inline float shape(uint8_t which, float x)
@@ -177,10 +190,10 @@ static inline float max_f(float a, float b)
 }
 
 /* One leg's phase: Schmitt trigger on its foot (either cluster loaded starts stance, the whole
- * foot unloaded starts swing), or (actuators velocity) its own velocity peak ends stance and the
+ * foot unloaded starts swing), or (on the hips: actuators velocity, or its insole's fallback) its own velocity peak ends stance and the
  * other leg's zero crossing ends swing; both only after the debounce time. */
-static inline void leg_update(uint8_t *leg, uint32_t *ticks, const hw_params *p, bool av, const float *f,
-                              float load, float hv, float pv, float pv2, float hv_other, float pv_other)
+static inline void leg_update(uint8_t *leg, uint32_t *ticks, const hw_params *p, bool hips, float back,
+                              float front, float load, float hv, float pv, float pv2, float hv_other, float pv_other)
 {
     const bool stance = *leg == HW_STANCE;
     uint32_t t = *ticks;
@@ -189,7 +202,7 @@ static inline void leg_update(uint8_t *leg, uint32_t *ticks, const hw_params *p,
         t++;
     }
     if (t >= p->debounce_ticks) {
-        if (av) {
+        if (hips) {
             if (stance) {
                 go = pv >= p->peak_min && pv > pv2 && hv <= pv;
             } else {
@@ -197,8 +210,6 @@ static inline void leg_update(uint8_t *leg, uint32_t *ticks, const hw_params *p,
             }
         } else {
             const bool two = p->framework == HW_FOOT_SENSORS_2;
-            const float back = two ? f[0] : ((f[0] + f[1]) + f[2]) + f[3];
-            const float front = two ? f[6] : ((f[4] + f[5]) + f[6]) + f[7];
             if (stance) {
                 const float off = two ? max_f(p->fsr2_off * load, p->fsr2_min) : p->fsr_off;
                 go = back + front < off;
@@ -215,36 +226,110 @@ static inline void leg_update(uint8_t *leg, uint32_t *ticks, const hw_params *p,
     *ticks = t;
 }
 
+/* Ticks in a row a condition has held, saturating (held(b, ms) is count > ticks). */
+static inline uint32_t count_if(uint32_t n, bool b)
+{
+    return b ? (n < UINT32_MAX ? n + 1u : n) : 0u;
+}
+
+static inline float abs_f(float x)
+{
+    return x < 0.0f ? -x : x;
+}
+
+/* One foot's stuck detection, first half: its clusters and whether its total force moved within
+ * moving_ms. Runs every tick whatever the framework (prev() and held() are stateful). */
+static inline bool foot_moving(hw_state *s, const hw_params *p, int i, bool first, float sum)
+{
+    const float prev = first ? sum : s->prev_sum[i];
+    s->prev_sum[i] = sum;
+    s->still_sum[i] = count_if(s->still_sum[i], abs_f(sum - prev) <= p->stuck_tol);
+    return !(s->still_sum[i] > p->moving_ticks);
+}
+
+/* Second half: a cluster still for stuck_ms while the other foot moves is stuck; returns whether
+ * the insole is usable (valid and not stuck) and counts how long it has been. */
+static inline bool foot_usable(hw_state *s, const hw_params *p, int i, bool first, float back, float front,
+                               bool other_moving, bool valid)
+{
+    const float pb = first ? back : s->prev_back[i];
+    const float pf = first ? front : s->prev_front[i];
+    bool usable;
+    s->prev_back[i] = back;
+    s->still_back[i] = count_if(s->still_back[i], abs_f(back - pb) <= p->stuck_tol && other_moving);
+    s->prev_front[i] = front;
+    s->still_front[i] = count_if(s->still_front[i], abs_f(front - pf) <= p->stuck_tol && other_moving);
+    usable = valid && !(s->still_back[i] > p->stuck_ticks || s->still_front[i] > p->stuck_ticks);
+    s->usable[i] = count_if(s->usable[i], usable);
+    return usable;
+}
+
+/* A leg's phase source: onto the hips while its insole is unusable (framework auto), back once
+ * the insole has been usable for return_ms, or at once when the hips fail and it is usable. */
+static inline void source_update(uint8_t *src, const hw_params *p, bool fallback, bool usable, uint32_t usable_n,
+                                 bool hips_ok)
+{
+    if (*src == HW_SRC_FEET) {
+        if (fallback && !usable && hips_ok) {
+            *src = HW_SRC_HIPS;
+        }
+    } else if (!fallback || (usable && !hips_ok) || usable_n > p->return_ticks) {
+        *src = HW_SRC_FEET;
+    }
+}
+
 void hw_step(hw_state *s, const hw_params *p, const hw_inputs *in, hw_outputs *out)
 {
     const bool first = !s->started;
     const bool av = p->framework == HW_ACTUATORS_VELOCITY;
+    const bool two = p->framework == HW_FOOT_SENSORS_2;
+    const bool fallback = p->framework == HW_AUTO;
     const float sgn = p->hip_sign == 0u ? 1.0f : -1.0f;
+    const float *fl = in->fsr_l, *fr = in->fsr_r;
+    const bool ok_l = in->fsr_l_age_ms <= 30u && in_range(fl, 0.0f, 3000.0f);
+    const bool ok_r = in->fsr_r_age_ms <= 30u && in_range(fr, 0.0f, 3000.0f);
+    const bool hips_ok = in->hip_vel_l_age_ms <= 30u && in->hip_vel_l >= -1000.0f && in->hip_vel_l <= 1000.0f
+        && in->hip_vel_r_age_ms <= 30u && in->hip_vel_r >= -1000.0f && in->hip_vel_r <= 1000.0f;
+    const float back_l = two ? fl[0] : ((fl[0] + fl[1]) + fl[2]) + fl[3];
+    const float front_l = two ? fl[6] : ((fl[4] + fl[5]) + fl[6]) + fl[7];
+    const float back_r = two ? fr[0] : ((fr[0] + fr[1]) + fr[2]) + fr[3];
+    const float front_r = two ? fr[6] : ((fr[4] + fr[5]) + fr[6]) + fr[7];
     float hv_l, pv_l, pv2_l, hv_r, pv_r, pv2_r;
+    bool moving_l, moving_r, usable_l, usable_r;
 
+    /* The 2-sensor insole's mean load: two low-pass stages of heel + metatarsal, every tick. */
+    load_filter(fl[0] + fl[6], first, p->load_alpha, s->load[0]);
+    load_filter(fr[0] + fr[6], first, p->load_alpha, s->load[1]);
     hip_filter(sgn * in->hip_vel_l, first, p->lp_alpha, &s->lp[0], &s->prev[0], &s->prev2[0], &hv_l, &pv_l, &pv2_l);
     hip_filter(sgn * in->hip_vel_r, first, p->lp_alpha, &s->lp[1], &s->prev[1], &s->prev2[1], &hv_r, &pv_r, &pv2_r);
-    /* The 2-sensor insole's mean load: two low-pass stages of heel + metatarsal, every tick. */
-    load_filter(in->fsr_l[0] + in->fsr_l[6], first, p->load_alpha, s->load[0]);
-    load_filter(in->fsr_r[0] + in->fsr_r[6], first, p->load_alpha, s->load[1]);
-    leg_update(&s->leg[0], &s->leg_ticks[0], p, av, in->fsr_l, s->load[0][1], hv_l, pv_l, pv2_l, hv_r, pv_r);
-    leg_update(&s->leg[1], &s->leg_ticks[1], p, av, in->fsr_r, s->load[1][1], hv_r, pv_r, pv2_r, hv_l, pv_l);
+    moving_l = foot_moving(s, p, 0, first, back_l + front_l);
+    moving_r = foot_moving(s, p, 1, first, back_r + front_r);
+    usable_l = foot_usable(s, p, 0, first, back_l, front_l, moving_r, ok_l);
+    usable_r = foot_usable(s, p, 1, first, back_r, front_r, moving_l, ok_r);
+    source_update(&s->src[0], p, fallback, usable_l, s->usable[0], hips_ok);
+    source_update(&s->src[1], p, fallback, usable_r, s->usable[1], hips_ok);
+    leg_update(&s->leg[0], &s->leg_ticks[0], p, av || s->src[0] == HW_SRC_HIPS, back_l, front_l, s->load[0][1],
+               hv_l, pv_l, pv2_l, hv_r, pv_r);
+    leg_update(&s->leg[1], &s->leg_ticks[1], p, av || s->src[1] == HW_SRC_HIPS, back_r, front_r, s->load[1][1],
+               hv_r, pv_r, pv2_r, hv_l, pv_l);
 
     /* Gait: fault, disabled, or the phase the legs give. */
     {
         const bool ok = in->emg_age_ms <= 100u && in->emg >= 0.0f && in->emg <= 1.0f && in->enable_age_ms <= 100u
-            && (av ? (in->hip_vel_l_age_ms <= 30u && in->hip_vel_l >= -1000.0f && in->hip_vel_l <= 1000.0f
-                      && in->hip_vel_r_age_ms <= 30u && in->hip_vel_r >= -1000.0f && in->hip_vel_r <= 1000.0f)
-                   : (in->fsr_l_age_ms <= 30u && in_range(in->fsr_l, 0.0f, 3000.0f)
-                      && in->fsr_r_age_ms <= 30u && in_range(in->fsr_r, 0.0f, 3000.0f)));
+            && (av ? hips_ok : fallback ? (usable_l || hips_ok) && (usable_r || hips_ok) : ok_l && ok_r);
         uint8_t g = s->gait;
         float k_l, k_r;
         if (g == HW_FAULT) {
-            if (ok && !in->enable) {
+            /* wait ramp_off_ms: a ramp the fault cut short must not resume as torque */
+            if (s->fault_ticks < UINT32_MAX) {
+                s->fault_ticks++;
+            }
+            if (s->fault_ticks >= p->ramp_off_ticks && ok && !in->enable) {
                 g = HW_DISABLED;
             }
         } else if (!ok) {
             g = HW_FAULT;
+            s->fault_ticks = 0u;
         } else if (!in->enable) {
             g = HW_DISABLED;
         } else {
@@ -288,5 +373,7 @@ void hw_step(hw_state *s, const hw_params *p, const hw_inputs *in, hw_outputs *o
             out->tau_r = saturate(out->k_r * tau, 40.0f);
         }
     }
+    out->source_l = s->src[0] == HW_SRC_HIPS ? 1.0f : 0.0f;
+    out->source_r = s->src[1] == HW_SRC_HIPS ? 1.0f : 0.0f;
     s->started = true;
 }

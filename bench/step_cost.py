@@ -1,11 +1,13 @@
 """Step-cost benchmark: callgrind instructions per tick of the generated carry_assist step
 against a hand-written C step of the same controller (bench/handwritten_carry_assist.c).
 
-Every combination is measured: framework (foot sensors, foot sensors 2, actuators velocity) x
-compiler (gcc, clang) x optimisation (-O2, -Os) x {instant switch, minjerk ramps 150/80 ms, fault
-path}. Both steps are built with `-std=c99 -ffp-contract=off` and run over the
-bundled recordings (the gaitpdb insoles for the foot-sensor frameworks, the GaitPrint hips for
-the actuators-velocity one); callgrind counts only the instructions inside the step function
+Every combination is measured: framework (foot sensors, foot sensors 2, actuators velocity,
+auto) x compiler (gcc, clang) x optimisation (-O2, -Os) x {instant switch, minjerk ramps 150/80
+ms, fault path}, and auto with the left insole failing (NaN from the middle of the recording on:
+the left leg continues on the hips). Both steps are built with `-std=c99 -ffp-contract=off` and
+run over the bundled recordings (the gaitpdb insoles for the foot-sensor frameworks, the
+GaitPrint hips for the actuators-velocity one, for auto the composite of both: gaitpdb GaCo01's
+insoles with GaitPrint hips on the same strides, gaitspec.sim.traces.composite); callgrind counts only the instructions inside the step function
 (`--toggle-collect`), which are identical from run to run. The fault path is the same recording
 with the EMG stale in its first tick: the gait machine faults there and, the operator's enable
 being held, stays in fault for the rest of the run, so every later tick is a faulted step. The
@@ -35,6 +37,7 @@ from gaitspec import ir
 from gaitspec.backends.c_model import write_c
 from gaitspec.frontend import load_spec
 from gaitspec.sim.native.cbridge import trace_arrays
+from gaitspec.sim.traces.composite import composite_trace
 from gaitspec.sim.traces.tracefile import load_trace
 
 from .figures import Figure, at_most, not_measured
@@ -48,7 +51,9 @@ TARGET = 1.0  # generated / hand-written instructions per tick
 FOOT_TARGET = 250.0  # instructions per tick, foot sensors, instant switch, normal path
 QUICK_TICKS = 1500
 FAULT_TICKS = 1  # leading ticks with a stale EMG on the fault path
-OUT_ROW = 20  # bytes per tick in bench_main.c's output: 4 floats, 3 states, padding
+OUT_ROW = 32  # bytes per tick in bench_main.c's output: 6 floats, 5 states, padding
+GAIT_STATE = 28  # byte of the gait machine's state in a row
+FSR_L = slice(0, 8)  # columns of the left insole among the values bench_main.c reads
 EMG_AGE = 4  # index of the EMG among the ages bench_main.c reads
 
 
@@ -56,13 +61,16 @@ EMG_AGE = 4  # index of the EMG among the ages bench_main.c reads
 class Framework:
     name: str
     index: int  # member of the spec's `framework` enum
-    recording: str
+    recording: str  # a bundled recording, or COMPOSITE
 
+
+COMPOSITE = "composite"  # gaitpdb GaCo01's insoles with GaitPrint hips on the same strides
 
 FRAMEWORKS = (
     Framework("foot_sensors", 0, "gaitpdb_GaCo01_01.csv"),
     Framework("foot_sensors_2", 1, "gaitpdb_GaCo01_01.csv"),
     Framework("actuators_velocity", 2, "gaitprint_healthy_young.csv"),
+    Framework("auto", 3, COMPOSITE),
 )
 
 
@@ -71,14 +79,17 @@ class Case:
     framework: Framework
     ramps: bool = False  # minjerk, 150 ms on, 80 ms off
     fault: bool = False
+    insole_fails: bool = False  # the left insole NaN from the middle of the recording on
 
     @property
     def label(self) -> str:
-        return self.framework.name + (", ramps" if self.ramps else "") + (", fault path" if self.fault else "")
+        return (self.framework.name + (", ramps" if self.ramps else "") + (", fault path" if self.fault else "")
+                + (", left insole fails" if self.insole_fails else ""))
 
     @property
     def key(self) -> str:
-        return self.framework.name + (".ramps" if self.ramps else "") + (".fault" if self.fault else "")
+        return (self.framework.name + (".ramps" if self.ramps else "") + (".fault" if self.fault else "")
+                + (".insole_fails" if self.insole_fails else ""))
 
     def args(self) -> list[str]:
         ramp, on, off = (3, 150.0, 80.0) if self.ramps else (0, 100.0, 100.0)  # instant: the spec's default durations
@@ -95,6 +106,7 @@ class Row:
     handwritten: float
     same: bool  # identical outputs and machine states
     faulted: int  # ticks that ended in the gait machine's fault state
+    on_hips: int  # ticks that ended with the left leg on the hip encoders
 
     @property
     def ratio(self) -> float:
@@ -103,8 +115,9 @@ class Row:
 
 def all_cases() -> list[Case]:
     """Each framework: instant switch, ramps, fault path (a faulted step holds its ramps settled at 0,
-    so ramps change nothing there)."""
-    return [Case(fw, ramps, fault) for fw in FRAMEWORKS for ramps, fault in ((False, False), (True, False), (False, True))]
+    so ramps change nothing there); auto also with the left insole failing mid-recording."""
+    cases = [Case(fw, ramps, fault) for fw in FRAMEWORKS for ramps, fault in ((False, False), (True, False), (False, True))]
+    return [*cases, Case(FRAMEWORKS[3], insole_fails=True)]
 
 
 def _build(work: Path, spec: ir.Spec, compiler: str, opt: str) -> tuple[Path, Path]:
@@ -122,11 +135,17 @@ def _build(work: Path, spec: ir.Spec, compiler: str, opt: str) -> tuple[Path, Pa
 
 
 def _trace_file(spec: ir.Spec, case: Case, path: Path, ticks: int | None) -> int:
-    trace = load_trace(spec, ROOT / "python_sim" / "data" / case.framework.recording)
+    if case.framework.recording == COMPOSITE:
+        trace = composite_trace(spec)
+    else:
+        trace = load_trace(spec, ROOT / "python_sim" / "data" / case.framework.recording)
     if ticks is not None:
         trace = trace.slice(0, ticks)
     values, ages = trace_arrays(spec, trace)
+    values = np.array(values, np.float32)
     ages = np.array(ages, np.uint32)
+    if case.insole_fails:
+        values[trace.ticks // 2:, FSR_L] = np.nan
     if case.fault:
         ages[:FAULT_TICKS, EMG_AGE] = np.iinfo(np.uint32).max
     with path.open("wb") as f:
@@ -149,7 +168,12 @@ def _instructions(exe: Path, fn: str, args: list[str], out: Path) -> int:
 
 def _faulted(out: bytes) -> int:
     rows = np.frombuffer(out, np.uint8).reshape(-1, OUT_ROW)
-    return int(np.count_nonzero(rows[:, 18] == 4))  # the gait machine's fault state
+    return int(np.count_nonzero(rows[:, GAIT_STATE] == 4))  # the gait machine's fault state
+
+
+def _on_hips(out: bytes) -> int:
+    rows = np.frombuffer(out, np.uint8).reshape(-1, OUT_ROW)
+    return int(np.count_nonzero(rows[:, GAIT_STATE - 4] == 1))  # src_l's hips state
 
 
 def compilers() -> list[str]:
@@ -181,20 +205,35 @@ def run(ticks: int | None = None, cases: Sequence[Case] | None = None, builds: S
             g = _instructions(gen, "carry_assist_step", args, g_out)
             h = _instructions(hand, "hw_step", args, h_out)
             g_bytes, h_bytes = g_out.read_bytes(), h_out.read_bytes()
-            return Row(cc, opt, case, count, g / count, h / count, g_bytes == h_bytes, _faulted(g_bytes))
+            return Row(cc, opt, case, count, g / count, h / count, g_bytes == h_bytes, _faulted(g_bytes),
+                       _on_hips(g_bytes))
 
         with ThreadPoolExecutor(max_workers=jobs) as pool:
             return list(pool.map(measure, [(b, n) for b in builds for n in range(len(cases))]))
 
 
-# Why a target is missed, as measured per source line (callgrind, gcc -O2) when these were written.
-FOOT_WHY = ("of 323 a tick (gcc -O2), about 96 advance the 6 low-pass filters and 4 prev() slots, which the "
-            "semantics advance every tick whatever the framework, 67 check the 20 inputs' freshness and range, 90 "
-            "ramp and saturate the 4 outputs, 57 step the legs: 250 would need one of the first three dropped")
-RATIO_WHY = {"actuators_velocity": "the 5-6 a tick over (gcc -O2) are gcc's straight-line vectoriser packing the two "
-             "insole sums that feed the load averages into about 12 instructions where plain code takes 6 (the "
-             "hand-written step computes them later, after the hip filters, and escapes it), and the leg machines "
-             "(about 35.5 against 31); clang and gcc -Os are below 1.00x"}
+# Why a target is missed, as measured per source line (callgrind, gcc -O2, the whole recordings)
+# when these were written.
+FOOT_WHY = ("of 515 a tick (gcc -O2), about 131 run the stuck detector (6 prev() slots and 8 held() counters, "
+            "which the semantics advance every tick whatever the framework), 63 advance the 6 low-pass filters and "
+            "4 hip prev() slots, 20 test them and the outputs for finiteness, 90 check the 20 inputs' freshness and "
+            "range, 86 ramp and clamp the 6 outputs, 47 step the legs, 37 the gait and source machines, 25 sum the "
+            "clusters: 250 would need the stuck detector and more dropped")
+_GCC_O2 = ("over only under gcc -O2 (gcc -Os and clang are at or below 1.00x); per source line, the generated step "
+           "counts the gait machine's ticks in every state (about 7 a tick; the hand-written step counts only in "
+           "fault, the one state whose time a transition reads), computes each hip input's validity as a value of "
+           "its own (about 10 against 4), and steps each leg by testing the foot guard and then the hip guard "
+           "where the hand-written step picks one rule by the leg's source")
+RATIO_WHY = {
+    "foot_sensors": _GCC_O2 + "; its 8 held() counters take about 131 against 124; it wins back about 12 on the "
+    "filters and outputs and 5 on the cluster sums: 515 against 506",
+    "actuators_velocity": _GCC_O2 + " (about 44 against 36); its stuck detector, run on the idle insoles, takes "
+    "about 111 against 94 and its input checks 53 against 41; it wins back about 8 on the filters and outputs and "
+    "5 on the cluster sums: 451 against 420",
+}
+RATIO_WHY["foot_sensors_2"] = RATIO_WHY["foot_sensors"].replace("515 against 506", "510 against 500")
+RATIO_WHY["auto"] = RATIO_WHY["foot_sensors"].replace("515 against 506", "540 against 532 (534 against 518 with "
+                                                      "the left insole failing)")
 
 
 def _foot_target(row: Row) -> bool:
@@ -217,6 +256,8 @@ def figures(quick: bool) -> list[Figure]:
         key = f"{prefix}.{r.compiler}.{r.opt.lstrip('-')}.{r.case.key}"
         what = f"{r.case.label}, {r.compiler} {r.opt}"
         fault_note = f"; {r.faulted} of {r.ticks} ticks faulted" if r.case.fault else ""
+        if r.case.insole_fails:
+            fault_note = f"; left leg on the hips {r.on_hips} of {r.ticks} ticks, {r.faulted} faulted"
         target, met = ("", None)
         if _foot_target(r):
             target, met = f"<= {FOOT_TARGET:g}", at_most(r.generated, FOOT_TARGET)

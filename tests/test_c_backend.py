@@ -246,6 +246,8 @@ def test_generated_step_gives_the_hand_written_outputs() -> None:
         assert r.ratio <= 1.2, r  # a guard against a generator regression; the bench's target is 1.0
         if r.case.fault:  # a faulted step from the first tick on
             assert r.faulted == r.ticks, r
+        if r.case.insole_fails:  # auto: the left leg onto the hips from the failure on, no fault
+            assert r.on_hips == r.ticks - r.ticks // 2 and r.faulted == 0, r
 
 
 # ---------------------------------------------------------------- builds that break the numerics
