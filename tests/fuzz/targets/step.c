@@ -300,6 +300,10 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size)
                 s.leg_r = (uint8_t)(a >> 1);
             } else {
                 s.gait = a; /* fuzz-reach: corrupted_gait */
+                /* Another valid state written over the fault is that state to the step (nothing
+                 * in it tells them apart), so the re-arm check restarts its history here; an
+                 * invalid byte still has to end in fault (check_tick). */
+                after_fault = false;
             }
             break;
         }
