@@ -134,6 +134,13 @@ static void insole(float *fsr, uint8_t b)
 
 static bool in_range(float x, float l, float h) { return x >= l && x <= h; }
 
+/* Both hip encoders fresh and within range: the actuators-velocity rules' inputs. */
+static bool hips_valid(const carry_assist_inputs *in)
+{
+    return in->hip_vel_l_age_ms <= 30u && in->hip_vel_r_age_ms <= 30u && in_range(in->hip_vel_l, -1000.0f, 1000.0f)
+           && in_range(in->hip_vel_r, -1000.0f, 1000.0f);
+}
+
 /* The spec's sensors_ok as far as validity decides it: what the chosen framework needs is valid.
  * In auto a leg needs its insole or both hips; a stuck insole (a judgement over time, not over
  * one tick's inputs) can fault beyond this, so a fault is required here only where validity
@@ -146,8 +153,7 @@ static bool sensors_ok(const carry_assist_params *p, const carry_assist_inputs *
         feet_l = feet_l && in_range(in->fsr_l[i], 0.0f, 3000.0f);
         feet_r = feet_r && in_range(in->fsr_r[i], 0.0f, 3000.0f);
     }
-    const bool hips = in->hip_vel_l_age_ms <= 30u && in->hip_vel_r_age_ms <= 30u
-                      && in_range(in->hip_vel_l, -1000.0f, 1000.0f) && in_range(in->hip_vel_r, -1000.0f, 1000.0f);
+    const bool hips = hips_valid(in);
     const bool emg = in->emg_age_ms <= 100u && in_range(in->emg, 0.0f, 1.0f);
     const bool enable = in->enable_age_ms <= 100u;
     bool need;
@@ -170,8 +176,7 @@ static bool sensors_ok(const carry_assist_params *p, const carry_assist_inputs *
 static void check_sources(const carry_assist_state *s, const carry_assist_params *p, const carry_assist_inputs *in,
                           const carry_assist_outputs *o)
 {
-    const bool hips = in->hip_vel_l_age_ms <= 30u && in->hip_vel_r_age_ms <= 30u
-                      && in_range(in->hip_vel_l, -1000.0f, 1000.0f) && in_range(in->hip_vel_r, -1000.0f, 1000.0f);
+    const bool hips = hips_valid(in);
     CHECK(s->src_l <= CARRY_ASSIST_SRC_L_HIPS && s->src_r <= CARRY_ASSIST_SRC_R_HIPS);
     CHECK(o->source_l == (s->src_l == CARRY_ASSIST_SRC_L_HIPS ? 1.0f : 0.0f));
     CHECK(o->source_r == (s->src_r == CARRY_ASSIST_SRC_R_HIPS ? 1.0f : 0.0f));
